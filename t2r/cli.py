@@ -308,6 +308,9 @@ def train_progress(common: Common):
     def report(p) -> None:
         if common.json and not sys.stderr.isatty():
             return
+        if not hasattr(p, "frames"):  # the gait-prior search before training
+            print(f"[train] {p}", file=sys.stderr, flush=True)
+            return
         now = time.monotonic()  # at most one line every 5 s (and every evaluation, and the last)
         if now - last[0] < 5.0 and not p.eval and p.frames < p.total_frames:
             return
@@ -447,7 +450,18 @@ def bench_learn_cmd(
         tr, base = learn["trained"], learn["baselines"]
         info(common, f"  forward test: trained {tr['distance_m']:.2f} m (lateral {tr['lateral_m']:.2f}, falls {tr['falls']}); "
                      f"zero action {base['zero']['distance_m']:.2f} m, random {base['random']['distance_m']:.2f} m")
+        if "prior_only" in base:
+            info(common, f"  gait prior alone (zero residual): {base['prior_only']['distance_m']:.2f} m; "
+                         f"prior search {learn['gait_prior']['wall_s']:.0f} s")
+        if "vel_error_floor_mps" in tr:
+            info(common, f"  command grid: vel_error {tr['vel_error_mps']:.3f} m/s "
+                         f"(floor of the velocities reached: {tr['vel_error_floor_mps']:.3f} m/s)")
+        first = learn.get("first_5m")
+        when = "never" if first is None else "{:.0f} s".format(first["wall_s"])
+        info(common, f"  5 m first reached: {when}; budget wall {learn['budget_wall_s']:.0f} s")
         info(common, f"  throughput: end-to-end / env-only = {learn['throughput'].get('ratio')}")
+        failed = [k for k, ok in learn["goals"].items() if not ok]
+        info(common, f"  goals: {'all met' if not failed else 'not met: ' + ', '.join(failed)}")
         return result
 
     execute(common, body)

@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from t2r.errors import InputError
 
@@ -243,6 +243,42 @@ class RewardWeights(Section):
     )
 
 
+class GaitPriorConfig(Section):
+    """Open-loop gait prior (trajectory generator) added to the policy's joint targets.
+
+    When enabled, training first searches one periodic joint pattern per direction
+    (:mod:`t2r.sim.gait_search`, cross-entropy-style elite search on the batched env) at the
+    clock frequency ``sim.gait_clock_hz``; the env then plays the command-blended patterns and
+    the policy learns the residual (:mod:`t2r.sim.gait_prior`). Off by default (the paper's
+    plain PPO).
+    """
+
+    enabled: bool = False
+    directions: list[Literal["x+", "x-", "y+", "y-", "yaw+", "yaw-"]] = Field(
+        default_factory=lambda: ["x+", "x-", "y+", "y-", "yaw+", "yaw-"]
+    )
+    population: int = Field(96, ge=4, description="candidate patterns per direction and round")
+    rounds: int = Field(5, ge=1, description="search rounds (the first samples at random)")
+    elite_frac: float = Field(0.125, gt=0, le=0.5)
+    episode_s: float = Field(3.0, gt=0, description="open-loop test length per candidate, s")
+    warmup_s: float = Field(1.0, ge=0, description="speed is measured after this transient, s")
+    amp_max: float = Field(1.0, gt=0, description="joint oscillation amplitude bound, rad")
+    bias_max: float = Field(0.5, ge=0, description="joint offset bound around the default pose, rad")
+    drift_weight: float = Field(1.0, ge=0, description="score = progress − this × (sideways speed + L·|yaw rate|)")
+    drift_lever_m: float = Field(
+        2.0, ge=0, description="L: metres of sideways error per radian of heading drift (≈ speed × test length / 2: "
+        "0.2 m/s over 20 s → 2 m), so a slowly turning gait scores as the drift it causes"
+    )
+    full_at: float = Field(0.5, gt=0, le=1, description="a pattern plays in full from this fraction of its speed up")
+    blend: Literal["sum", "dominant"] = Field(
+        "sum", description="sum: linear gaits share one amplitude, turning adds on top; dominant: only the "
+        "best-matching tested gait plays"
+    )
+    validate_top: int = Field(4, ge=1, description="best candidates per direction replayed for validation")
+    validate_s: float = Field(6.0, gt=0, description="validation episode length (several envs per candidate), s")
+    seed: int = 0
+
+
 class SimConfig(Section):
     """Simulation: timing, actuators, commands, observation scales, reward weights."""
 
@@ -284,6 +320,10 @@ class SimConfig(Section):
     tracking_sigma_yaw: float | None = Field(
         None, gt=0, description="σ of the yaw-rate tracking kernel, (rad/s)²; None = tracking_sigma (official code)"
     )
+    tracking_window_s: float = Field(
+        0.0, ge=0, description="tracking terms compare the command with the velocity averaged (EMA) over this "
+        "window, s (0 = instantaneous, the paper's)"
+    )
     air_time_target_s: float = Field(0.5, ge=0)
     stance_time_target_s: float = Field(0.5, ge=0)
     air_time_min_command: float = Field(0.1, ge=0, description="air/stance terms are 0 below this ‖cmd_xy‖")
@@ -291,6 +331,7 @@ class SimConfig(Section):
     gait_clock_hz: float = Field(
         0.0, ge=0, description="gait clock (Hz): adds sin/cos of its phase to the observation (0 = off, the paper's)"
     )
+    gait_prior: GaitPriorConfig = Field(default_factory=GaitPriorConfig)
     # resets and physics
     reset_joint_noise: float = Field(0.1, ge=0, description="± rad")
     reset_joint_vel_noise: float = Field(0.1, ge=0, description="± rad/s")
@@ -302,6 +343,12 @@ class SimConfig(Section):
     ls_iterations: int = Field(20, ge=1)
     unstable_vel: float = Field(1e3, gt=0, description="|qvel| above this (or NaN) counts as unstable")
     nthreads: int = Field(1, ge=1, description="mujoco.rollout worker threads of the batched env")
+
+    @model_validator(mode="after")
+    def _prior_needs_clock(self) -> SimConfig:
+        if self.gait_prior.enabled and self.gait_clock_hz <= 0:
+            raise ValueError("sim.gait_prior.enabled needs sim.gait_clock_hz > 0 (the prior's frequency)")
+        return self
 
 
 class TerrainConfig(Section):
@@ -377,6 +424,14 @@ class PPOConfig(Section):
     critic_coeff: float = Field(2.0, ge=0)
     kl_target: float = Field(0.008, gt=0)
     max_grad_norm: float = Field(1.0, gt=0)
+    keep_best: str | None = Field(
+        None, description="eval metric to maximise (e.g. grid_mean_return): evaluate at frame 0 too and keep the "
+        "best-scoring evaluated policy as the result (early stopping on a validation set of commands)"
+    )
+    critic_warmup_iters: int = Field(
+        0, ge=0, description="first iterations train the critic only (actor frozen): keeps a gait prior intact "
+        "while the value function learns what it is worth"
+    )
     seed: int = 0
     minibatch_size: int = Field(
         0, ge=0, description="samples per minibatch; 0 = frames per batch / minibatches (paper: 4096 × 24 / 4)"

@@ -99,8 +99,12 @@ def test_terrain_picture(tmp_path):
 def test_bench_learn_plumbing(peer_frog_urdf):
     summary = last_json(t2r("bench", "learn", "--robot", str(peer_frog_urdf), "--frames", "1024", "--eval-every", "512",
                             "--no-grid", "--set", "sim.n_envs=8", "--set", "ppo.steps_per_env=16",
-                            "--set", "sim.episode_s=1", "--json"))
+                            "--set", "sim.episode_s=1", "--set", "sim.gait_prior.population=4",
+                            "--set", "sim.gait_prior.rounds=1", "--set", "sim.gait_prior.episode_s=0.4",
+                            "--set", "sim.gait_prior.warmup_s=0.1", "--set", "sim.gait_prior.validate_s=0.4", "--json"))
     assert summary["preset"] == ["quick"]
-    assert set(summary["baselines"]) == {"zero", "random"}
+    # the quick preset trains on a gait prior: its open-loop baseline is reported beside zero/random
+    assert set(summary["baselines"]) == {"zero", "random", "prior_only"}
+    assert set(summary["gait_prior"]["speeds"]) == {"x+", "x-", "y+", "y-", "yaw+", "yaw-"}
     assert summary["throughput"]["env_only_frames_per_s"] > 0 and 0 < summary["throughput"]["ratio"]
     assert summary["curve"] and "distance_m" in summary["trained"]

@@ -128,6 +128,23 @@ def test_grid_of_commands_and_grid_error():
     assert len(s["contact_fraction"]) == 4
 
 
+def test_grid_reports_per_command_and_reach_floor():
+    trajs = [_traj(speed=0.3, cmd=(0.3, 0, 0)), _traj(speed=0.1, cmd=(0.3, 0, 0))]
+    per = ev.summarize_grid(trajs, speed_limit=5.4)["per_command"]
+    assert [round(c["vel_error_mps"], 6) for c in per] == [0.0, 0.2]
+    assert per[1]["mean_vel_xy"] == pytest.approx([0.1, 0.0]) and per[1]["command"][:2] == [0.3, 0.0]
+    # a robot reaching 0.3 m/s along each axis: axis commands of 0.45 miss by 0.15, diagonal
+    # (0.45, 0.45) ones by ‖(0.45, 0.45)‖ − 0.3/√2 · √2 … = distance to the diamond's edge
+    grid = ev.command_grid(0.45, 0.45, 1.0)[:, :2]
+    diamond = [[0.3, 0], [-0.3, 0], [0, 0.3], [0, -0.3]]
+    diag = np.hypot(0.45, 0.45) - 0.3 / np.sqrt(2)
+    want = (4 * 0.15 + 4 * diag) / 9
+    assert ev.reach_error_floor(grid, diamond) == pytest.approx(want)
+    # commands inside the reachable set cost nothing; a single reachable point is a segment from 0
+    assert ev.reach_error_floor(np.array([[0.1, 0.0], [0.0, 0.1]]), diamond) == 0.0
+    assert ev.reach_error_floor(np.array([[0.2, 0.1]]), [[0.3, 0.0]]) == pytest.approx(0.1)
+
+
 def test_skip_transient_and_bad_shapes():
     T = 100
     tr = _traj(T=T, speed=0.3)

@@ -187,6 +187,17 @@ def test_same_seed_same_result_and_progress():
     assert a.frames_per_s > 0 and a.normalizer_stats["count"].item() == 960
 
 
+def test_critic_warmup_freezes_the_actor():
+    cfg = PPOConfig(total_frames=16 * 20 * 2, critic_warmup_iters=2, **TINY)
+    init = train(PointMassEnv(16), cfg.model_copy(update={"total_frames": 1}), seed=3)  # one collection, no update yet
+    warm = train(PointMassEnv(16), cfg, seed=3)
+    moved = train(PointMassEnv(16), cfg.model_copy(update={"critic_warmup_iters": 0}), seed=3)
+    a0, a1, a2 = (dict(r.actor.named_parameters()) for r in (init, warm, moved))
+    # the actor (and its log-std) did not move during the warm-up; without it, it did
+    assert all(torch.equal(a0[k], a1[k]) for k in a0)
+    assert not all(torch.equal(a0[k], a2[k]) for k in a0)
+
+
 def test_resume_equals_uninterrupted(tmp_path):
     cfg = PPOConfig(total_frames=16 * 20 * 4, **TINY)
     full = train(PointMassEnv(16), cfg, seed=1)
@@ -247,3 +258,25 @@ def test_sample_kl_estimator_adapts_lr_deterministically():
     assert a.lr == b.lr and a.lr != cfg.lr and all(math.isfinite(r["kl"]) for r in a.curve)
     fixed = train(PointMassEnv(16), cfg.model_copy(update={"lr_schedule": "fixed"}), seed=5)
     assert fixed.lr == cfg.lr
+
+
+def test_keep_best_returns_the_best_evaluated_policy(tmp_path):
+    from t2r.rl.checkpoint import load_policy
+
+    cfg = PPOConfig(total_frames=16 * 20 * 4, keep_best="score", **TINY)
+    scores = iter([5.0, 1.0, 9.0, 2.0, 3.0])  # frame 0, then every 320 frames, then the final eval
+    snaps = []
+
+    def eval_fn(actor, frames):
+        snaps.append({k: v.clone() for k, v in actor.state_dict().items()})
+        return {"score": next(scores)}
+
+    res = train(PointMassEnv(16), cfg, seed=1, eval_fn=eval_fn, eval_every=320, checkpoint_dir=tmp_path)
+    assert [e["frames"] for e in res.evals] == [0, 320, 640, 960, 1280]
+    assert res.best_eval["frames"] == 640 and res.best_eval["score"] == 9.0
+    kept = res.actor.state_dict()
+    assert all(torch.equal(kept[k], snaps[2][k]) for k in kept)
+    saved = load_policy(tmp_path / "policy.pt")["actor"]
+    assert all(torch.equal(saved[k], snaps[2][k]) for k in kept)
+    with pytest.raises(Exception, match="keep_best"):
+        train(PointMassEnv(16), cfg.model_copy(update={"keep_best": "nope"}), eval_fn=lambda a, f: {"score": 1.0})

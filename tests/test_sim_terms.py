@@ -30,6 +30,37 @@ def test_tracking_terms():
     np.testing.assert_allclose(R.tracking_ang_vel(c), [np.exp(-1.0 / 0.25), 1.0])
 
 
+def test_tracking_terms_use_the_averaged_velocity_when_given():
+    cmd = np.array([[0.3, 0.0, 0.5]])
+    # instantaneous velocity mid-stride is far off, the stride average is on the command
+    ctx = make_ctx(1, 8, 4, commands=cmd, lin_vel=np.array([[0.0, 0.2, 0.0]]), ang_vel=np.array([[0, 0, -1.0]]),
+                   tracked_vel=np.array([[0.3, 0.0, 0.5]]))
+    assert R.tracking_lin_vel(ctx)[0] == pytest.approx(1.0) and R.tracking_ang_vel(ctx)[0] == pytest.approx(1.0)
+    assert R.lin_vel_progress(ctx)[0] == pytest.approx(1.0)
+    plain = make_ctx(1, 8, 4, commands=cmd, lin_vel=np.array([[0.0, 0.2, 0.0]]), ang_vel=np.array([[0, 0, -1.0]]))
+    assert R.tracking_lin_vel(plain)[0] == pytest.approx(np.exp(-(0.09 + 0.04) / 0.25))
+
+
+@pytest.mark.testdata
+def test_core_averages_velocity_over_the_tracking_window(peer_frog_urdf):
+    import torch
+    from torchrl.envs.utils import step_mdp
+
+    from t2r.sim.batched import BatchedLocomotionEnv
+
+    env = BatchedLocomotionEnv(peer_frog_urdf, SimConfig(tracking_window_s=0.5, self_collision=False), 2, seed=0)
+    td = env.reset()
+    for _ in range(5):
+        td.set("action", torch.zeros(2, env.model.nu))
+        td = step_mdp(env.step(td))
+    _, qvel = env.qpos_qvel()
+    # the EMA state is bounded by the velocities seen and is reset with the env
+    assert np.all(np.abs(env.core.tracked_vel) < 1.0) and np.any(env.core.tracked_vel != 0)
+    env.core.reset(np.array([0]), env.model.qpos0)
+    assert np.all(env.core.tracked_vel[0] == 0) and np.any(env.core.tracked_vel[1] != 0)
+    assert "tracked_vel" in env.snapshot()
+
+
 def test_base_and_regularisation_terms():
     c = _ctx(
         lin_vel=np.array([[0.0, 0.0, 0.3], [1.0, 0.0, -0.1]]),

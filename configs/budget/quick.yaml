@@ -3,30 +3,39 @@ text2mesh:
   candidates: 4
 geometry:
   variants: 3
-# sim/ppo: tuned to teach the peer frog to walk on flat ground in ~13 min on 2 shared cores
-# (see t2r.rl.bench.bench_learn): a 1.5 Hz gait clock with a trot-contact reward and a linear
-# progress term give the policy a gait prior the servo model can play.
+# sim/ppo: sized to teach a robot to walk on flat ground in < 15 min on 2 shared cores (see
+# t2r.rl.bench.bench_learn and the README). The soft servo (kp 3.8 + back-EMF) filters 50 Hz
+# white exploration noise away and, at the noise PPO needs, breaks any coordinated gait; so
+# training starts from a searched open-loop gait prior (one tested gait per direction, played
+# by the command) and PPO learns a small residual with little noise, a KL-limited step size,
+# and a critic warm-up. The tracking terms compare the command with the stride-averaged
+# velocity; the best policy on the command grid (validation) is kept.
 sim:
   n_envs: 128
   nthreads: 1
   self_collision: false     # frog legs never meet; contact cost dominates physics (saves ~4 %)
   tracking_sigma: 0.1       # official 0.25 is for 1 m/s commands; ours are <= 0.45 m/s
   tracking_sigma_yaw: 0.25  # the paper's σ for yaw: at σ 0.1 yaw gets no gradient and the robot circles
-  gait_clock_hz: 1.5        # below the servo's bandwidth (joint time constant ~0.21 s)
+  tracking_window_s: 0.5    # ≈ one stride at 1.8 Hz
+  gait_clock_hz: 1.8        # below the servo's bandwidth; the gait prior's frequency
   air_time_target_s: 0.33
   stance_time_target_s: 0.33
+  gait_prior:
+    enabled: true
+    blend: dominant         # each command plays one tested gait (superposed gaits fall)
   rewards:
-    gait_phase: 0.5
     lin_vel_progress: 1.0
 ppo:
   hidden: [128, 128]
-  total_frames: 2400000
+  total_frames: 2000000
   steps_per_env: 24
-  epochs: 5
-  minibatches: 4
+  epochs: 4
+  minibatches: 2            # 1536-sample minibatches: the learner costs < the physics
   lr: 0.001
-  lr_schedule: fixed        # the KL rule collapses lr to lr_min with 768-sample minibatches
-  init_log_std: -0.5
+  lr_schedule: adaptive     # KL target 0.008: keeps the residual from random-walking off the gait
+  init_log_std: -2.0        # residual noise 0.07 rad; 0.18 rad already stops the prior gait
+  critic_warmup_iters: 10
+  keep_best: grid_mean_return
   threads: 1
   eval_every_frames: 200000
 evolution:

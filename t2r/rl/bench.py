@@ -189,6 +189,10 @@ def env_only_frames_per_s(env, steps: int = 60, seed: int = 0) -> float:
     return env.batch_size.numel() * steps / (time.perf_counter() - t0)
 
 
+#: the scalar metrics of :func:`forward_test`
+FORWARD_KEYS = ("distance_m", "lateral_m", "vel_error_mps", "gait_hz", "speed_limit_frac", "mean_joint_power_w")
+
+
 def forward_test(make_env, actor, *, speed_limit: float, vx: float = 0.3, seconds: float = 20.0, n: int = 4):
     """Forward test: ``n`` envs at command (vx, 0, 0) with heading target 0 for ``seconds`` → mean metrics.
 
@@ -206,8 +210,7 @@ def forward_test(make_env, actor, *, speed_limit: float, vx: float = 0.3, second
     finally:
         env.close()
     rows = [summarize(t, speed_limit=speed_limit) for t in trajs]
-    keys = ("distance_m", "lateral_m", "vel_error_mps", "gait_hz", "speed_limit_frac", "mean_joint_power_w")
-    out: dict[str, Any] = {k: float(np.mean([r[k] for r in rows])) for k in keys}
+    out: dict[str, Any] = {k: float(np.mean([r[k] for r in rows])) for k in FORWARD_KEYS}
     out["falls"] = int(sum(r["falls"] for r in rows))
     out["contact_fraction"] = [float(v) for v in np.mean([r["contact_fraction"] for r in rows], axis=0)]
     return out
@@ -256,6 +259,7 @@ def bench_learn(
     """
     from t2r.config import SimConfig, load_config
     from t2r.rl.evaluate import locomotion_eval
+    from t2r.sim.gait_prior import DIRECTIONS
     from t2r.sim.batched import BatchedLocomotionEnv
 
     if sim is None or ppo is None:
@@ -266,62 +270,86 @@ def bench_learn(
         raise InputError(f"bench_learn(): sim must be a SimConfig, got {type(sim).__name__}")
     if frames is not None:
         ppo = ppo.model_copy(update={"total_frames": int(frames)})
+    if not grid_eval and ppo.keep_best not in (None, *FORWARD_KEYS):  # no grid metrics without the grid
+        ppo = ppo.model_copy(update={"keep_best": None})
     robot_urdf = Path(robot_urdf)
     if not robot_urdf.is_file():
         raise InputError(f"{robot_urdf}: robot URDF not found; pass a URDF path (e.g. the peer frog)")
 
-    def make_env(n: int) -> BatchedLocomotionEnv:
-        return BatchedLocomotionEnv(robot_urdf, sim, n, seed=seed + 10_000)
+    from t2r.rl.runner import gait_prior_for
+
+    t_start = time.perf_counter()
+    prior = gait_prior_for(robot_urdf, sim, progress)  # None unless sim.gait_prior.enabled
+    prior_s = time.perf_counter() - t_start
+
+    def make_env(n: int, with_prior: bool = True) -> BatchedLocomotionEnv:
+        return BatchedLocomotionEnv(robot_urdf, sim, n, seed=seed + 10_000, gait_prior=prior if with_prior else None)
 
     limit = sim.velocity
     probe = make_env(1)
     baselines = {
-        kind: forward_test(make_env, _ConstantActor(probe.action_spec, kind, seed), speed_limit=limit, vx=vx,
-                           seconds=seconds)
+        kind: forward_test(lambda n: make_env(n, with_prior=False), _ConstantActor(probe.action_spec, kind, seed),
+                           speed_limit=limit, vx=vx, seconds=seconds)
         for kind in ("zero", "random")
     }
+    if prior is not None:  # the open-loop prior alone (zero residual): what PPO starts from
+        baselines["prior_only"] = forward_test(make_env, _ConstantActor(probe.action_spec, "zero", seed),
+                                               speed_limit=limit, vx=vx, seconds=seconds)
     probe.close()
+    baseline_s = time.perf_counter() - t_start - prior_s
 
-    env = BatchedLocomotionEnv(robot_urdf, sim, sim.n_envs, seed=seed)
+    env = BatchedLocomotionEnv(robot_urdf, sim, sim.n_envs, seed=seed, gait_prior=prior)
     env_fps_before = env_only_frames_per_s(env, env_only_steps, seed)
     eval_s = [0.0]
     eval_times: list[tuple[int, float]] = []  # (frames, s) of each evaluation
 
+    reach = [] if prior is None else [
+        [p.speed * DIRECTIONS[d][0], p.speed * DIRECTIONS[d][1]] for d, p in prior.patterns.items()
+        if not d.startswith("yaw")
+    ]
+
     def eval_fn(actor, frames_done):
         t0 = time.perf_counter()
-        m = forward_test(make_env, actor, speed_limit=limit, vx=vx, seconds=seconds)
+        if grid_eval:  # forward test + command grid (the validation score of ppo.keep_best)
+            m = locomotion_eval(make_env, actor, speed_limit=limit, vx=vx, seconds=seconds, reach_xy=reach)
+            m.pop("grid", None)
+        else:
+            m = forward_test(make_env, actor, speed_limit=limit, vx=vx, seconds=seconds)
         dt = time.perf_counter() - t0
         eval_times.append((int(frames_done), dt))
         m["eval_wall_s"] = eval_s[0]  # evaluation time inside the training clock before this one
-        eval_s[0] += dt
+        if frames_done > 0:  # the frame-0 evaluation runs before the training clock starts
+            eval_s[0] += dt
         return m
 
     res = train(
         env, ppo, seed=seed, eval_fn=eval_fn, eval_every=eval_every, progress=progress, checkpoint_dir=checkpoint_dir
     )
     env.close()  # the collector has shut it down; measure env-only again on a fresh one
-    after = BatchedLocomotionEnv(robot_urdf, sim, sim.n_envs, seed=seed)
+    after = BatchedLocomotionEnv(robot_urdf, sim, sim.n_envs, seed=seed, gait_prior=prior)
     env_fps_after = env_only_frames_per_s(after, env_only_steps, seed)
     after.close()
     # the final evaluation runs after the training clock stopped; the earlier ones are inside it
-    inside = sum(t for f, t in eval_times if f < res.frames)
+    inside = sum(t for f, t in eval_times if 0 < f < res.frames)
+    pre = sum(t for f, t in eval_times if f == 0)  # ppo.keep_best's frame-0 evaluation, before the clock
     train_s = res.wall_s - inside
     e2e = res.frames / train_s if train_s > 0 else float("nan")
     env_fps = max(env_fps_before, env_fps_after)
-    trained = (
-        locomotion_eval(make_env, res.actor, speed_limit=limit, vx=vx, seconds=seconds)
-        if grid_eval
-        else dict(res.evals[-1])
-    )
+    # the returned policy's evaluation (with ppo.keep_best the best evaluated one, else the final)
+    trained = dict(res.best_eval or res.evals[-1])
+    if grid_eval:  # full block incl. the per-command grid rows
+        trained = locomotion_eval(make_env, res.actor, speed_limit=limit, vx=vx, seconds=seconds, reach_xy=reach)
+    # wall-clock of the curve counts from the start of the prior search (the robot's whole budget)
     curve = [
         {
             "frames": e["frames"],
-            "wall_s": e["wall_s"],
+            "wall_s": e["wall_s"] + prior_s + (pre if e["frames"] > 0 else 0.0),
             "train_wall_s": e["wall_s"] - e.get("eval_wall_s", 0.0),
             "distance_m": e["distance_m"],
             "lateral_m": e["lateral_m"],
             "falls": e["falls"],
             "gait_hz": e["gait_hz"],
+            **{k: e[k] for k in ("vel_error_mps", "grid_mean_return") if k in e},
         }
         for e in res.evals
     ]
@@ -334,7 +362,17 @@ def bench_learn(
         "trained": trained,
         "curve": curve,
         "first_5m": None if first is None else {"frames": first["frames"], "wall_s": first["wall_s"]},
-        "goals": check_goals(trained),
+        "goals": {
+            **check_goals(trained),
+            "within_15_min": prior_s + pre + res.wall_s <= 900.0,
+            "5m_within_5_min": first is not None and first["wall_s"] <= 300.0,
+            "throughput_ratio": e2e / env_fps >= 0.5,
+        },
+        "gait_prior": None if prior is None else {
+            "wall_s": prior_s, "speeds": {d: p.speed for d, p in prior.patterns.items()}, **prior.to_dict()},
+        "budget_wall_s": prior_s + pre + res.wall_s,  # prior search + training incl. evals (baselines excluded)
+        "kept": None if res.best_eval is None else {"frames": res.best_eval["frames"], "metric": ppo.keep_best},
+        "baseline_s": baseline_s,
         "throughput": {
             "frames": res.frames,
             "wall_s": res.wall_s,

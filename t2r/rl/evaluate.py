@@ -258,10 +258,44 @@ def summarize_grid(
     scalar = ["mean_return", "vel_tracking", "mean_joint_power_w", "gait_hz", "air_time_s", "speed_limit_frac"]
     out: dict[str, Any] = {name: float(np.mean([r[name] for r in rows])) for name in scalar}
     out["vel_error_mps"] = vel_error(cmd, vel)
+    # per command: (vx*, vy*) and the mean velocity reached, for the reachable-set floor
+    out["per_command"] = [
+        {"command": [float(v) for v in t.commands[i, :3]], "mean_vel_xy": [float(v) for v in t.base_lin_vel[i:, :2].mean(0)],
+         "vel_error_mps": vel_error(t.commands[i:, :2], t.base_lin_vel[i:, :2]), "falls": r["falls"]}
+        for t, i, r in zip(trajs, k, rows)
+    ]
     out["falls"] = int(sum(r["falls"] for r in rows))
     out["contact_fraction"] = [float(v) for v in np.mean([r["contact_fraction"] for r in rows], axis=0)]
     out["commands"] = len(rows)
     return out
+
+
+def reach_error_floor(commands_xy: np.ndarray, reach_xy: np.ndarray) -> float:
+    """Mean distance (m/s) from commands (K, 2) to the convex hull of reachable velocities (M, 2) and 0.
+
+    The velocity-tracking error a robot cannot beat if its velocities stay inside that hull:
+    e.g. a robot that tops out at 0.3 m/s along each axis cannot get below ≈ 0.2 m/s mean error
+    over a ±0.45 m/s grid whose corners ask for 0.64 m/s.
+    """
+    from scipy.spatial import ConvexHull, QhullError
+
+    cmd = np.atleast_2d(np.asarray(commands_xy, dtype=np.float64))
+    pts = np.vstack([np.zeros((1, 2)), np.atleast_2d(np.asarray(reach_xy, dtype=np.float64))])
+    try:
+        hull = ConvexHull(pts)
+    except (QhullError, ValueError):  # degenerate (a point or a segment): distance to the segment hull
+        seg = [(pts[i], pts[j]) for i in range(len(pts)) for j in range(i + 1, len(pts))] or [(pts[0], pts[0])]
+        return float(np.mean([min(_point_segment(c, a, b) for a, b in seg) for c in cmd]))
+    inside = (cmd @ hull.equations[:, :2].T + hull.equations[:, 2]).max(axis=1) <= 1e-12
+    edges = [(pts[i], pts[j]) for i, j in hull.simplices]
+    dist = [0.0 if ok else min(_point_segment(c, a, b) for a, b in edges) for c, ok in zip(cmd, inside)]
+    return float(np.mean(dist))
+
+
+def _point_segment(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    ab = b - a
+    t = 0.0 if not ab.any() else float(np.clip(np.dot(p - a, ab) / np.dot(ab, ab), 0.0, 1.0))
+    return float(np.linalg.norm(p - (a + t * ab)))
 
 
 def command_grid(vx_max: float, vy_max: float, yaw_max: float, levels: int = 3) -> np.ndarray:
@@ -401,13 +435,18 @@ def locomotion_eval(
     seconds: float = 20.0,
     grid: np.ndarray | None = None,
     sigma: float = 0.25,
+    reach_xy: Sequence[Sequence[float]] | None = None,
 ) -> dict[str, Any]:
     """The `--json` eval block for a robot: forward test + command-grid tracking error.
 
     ``make_env(n)`` builds a batched env with n envs. Forward test: every env at (vx, 0, 0) with
     heading target 0 for ``seconds`` → means of :func:`summarize` (``falls`` summed). Grid:
     ``grid`` (K, 3) commands (default :func:`command_grid` over the env's command ranges, 3
-    levels) held fixed → ``vel_error_mps`` and ``grid_vel_tracking``.
+    levels) held fixed → ``vel_error_mps`` and ``grid_vel_tracking``; ``vel_error_floor_mps`` is
+    :func:`reach_error_floor` of the grid against the convex hull of the mean velocities the
+    policy reached on it (and the velocities ``reach_xy``, e.g. the gait prior's speeds): the
+    part of the error that is a speed limit rather than poor tracking. ``grid`` lists the
+    commands with their mean velocity and error.
     """
     env = make_env(4)
     steps = int(round(seconds / env.core.control_dt))
@@ -431,5 +470,11 @@ def locomotion_eval(
     genv.close()
     out["vel_error_mps"] = g["vel_error_mps"]
     out["grid_vel_tracking"] = g["vel_tracking"]
+    out["grid_mean_return"] = g["mean_return"]  # the training objective over the grid (a validation score)
     out["grid_falls"] = g["falls"]
+    # what no policy staying inside the velocities this one reached could beat (plus extra known speeds)
+    reached = np.array([c["mean_vel_xy"] for c in g["per_command"]] + [list(v) for v in (reach_xy or [])])
+    cmds = np.array([c["command"][:2] for c in g["per_command"]])
+    out["vel_error_floor_mps"] = reach_error_floor(cmds, reached)
+    out["grid"] = g["per_command"]
     return out

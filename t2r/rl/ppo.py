@@ -97,6 +97,7 @@ class TrainResult:
     meta: dict[str, Any] = field(default_factory=dict)
     checkpoint_path: Path | None = None
     policy_path: Path | None = None
+    best_eval: dict[str, Any] | None = None  # with cfg.keep_best: the eval row of the returned policy
 
     @property
     def normalizer_stats(self) -> dict[str, torch.Tensor]:
@@ -224,6 +225,7 @@ def train(
     eval_fn: EvalFn | None = None,
     eval_every: int | None = None,
     stop_after_frames: int | None = None,
+    policy_extra: dict[str, Any] | None = None,
 ) -> TrainResult:
     """Train a PPO policy on ``env`` (an env or a function making one) for ``cfg.total_frames`` frames.
 
@@ -236,6 +238,8 @@ def train(
         eval_fn: ``(actor, frames) -> metrics``, called every ``eval_every`` frames (default
             ``cfg.eval_every_frames``; 0 = only at the end) and at the end.
         stop_after_frames: stop (and checkpoint) once this many frames are done — an interruption.
+        policy_extra: more weights_only-safe entries for the policy file's meta (e.g. the env's
+            gait prior, without which the policy's actions mean something else).
 
     Returns:
         a :class:`TrainResult`.
@@ -246,14 +250,16 @@ def train(
         torch.set_num_threads(cfg.threads)
     try:
         return _train(
-            env, cfg, seed, progress, checkpoint_dir, resume_from, eval_fn, eval_every, stop_after_frames
+            env, cfg, seed, progress, checkpoint_dir, resume_from, eval_fn, eval_every, stop_after_frames,
+            policy_extra,
         )
     finally:
         torch.set_num_threads(threads_before)
 
 
 def _train(
-    env, cfg: PPOConfig, seed: int, progress, checkpoint_dir, resume_from, eval_fn, eval_every, stop_after_frames
+    env, cfg: PPOConfig, seed: int, progress, checkpoint_dir, resume_from, eval_fn, eval_every, stop_after_frames,
+    policy_extra=None,
 ):
     env = _make_env(env)
     seed_everything(seed, env)
@@ -289,6 +295,7 @@ def _train(
         ac.critic.load_state_dict(ckpt["critic"])
         optimizer.load_state_dict(ckpt["optimizer"])
         st.update({k: ckpt[k] for k in st})
+        st.update({k: ckpt[k] for k in ("best_score", "best_row", "best_actor") if k in ckpt})
         running = ckpt["running_return"].clone()
         if ckpt.get("env_snapshot") is not None and hasattr(env, "restore_on_reset"):
             env.restore_on_reset(ckpt["env_snapshot"])
@@ -337,7 +344,18 @@ def _train(
         metrics = _plain(dict(eval_fn(ac.actor, st["frames"])))
         row = {"frames": st["frames"], "wall_s": st["wall_s"], **metrics}
         st["evals"].append(row)
+        if cfg.keep_best:
+            if cfg.keep_best not in row:
+                raise InputError(f"ppo.keep_best: the evaluation has no metric {cfg.keep_best!r}; "
+                                 f"choose one of {sorted(k for k, v in row.items() if isinstance(v, (int, float)))}")
+            score = row[cfg.keep_best]
+            if score is not None and (st.get("best_score") is None or score > st["best_score"]):
+                st["best_score"], st["best_row"] = float(score), row
+                st["best_actor"] = {k: v.detach().clone() for k, v in ac.actor.state_dict().items()}
         return row
+
+    if cfg.keep_best and eval_fn is not None and st["frames"] == 0:
+        run_eval()  # the untrained policy (e.g. a gait prior alone) is a candidate too
 
     t_start = time.perf_counter()
     wall0 = st["wall_s"]
@@ -362,15 +380,18 @@ def _train(
         buffer.empty()
         buffer.extend(data.reshape(-1))
         kls = []
+        actor_on = st["iteration"] > cfg.critic_warmup_iters
         for _epoch in range(cfg.epochs):
             for _ in range(n_minibatches):
                 batch = buffer.sample()
                 losses = loss_module(batch)
-                total = losses["loss_objective"] + losses["loss_critic"] + losses.get("loss_entropy", 0.0)
+                total = losses["loss_critic"]
+                if actor_on:  # during the critic warm-up the actor (and its std) gets no gradient
+                    total = total + losses["loss_objective"] + losses.get("loss_entropy", 0.0)
                 optimizer.zero_grad(set_to_none=True)
                 total.backward()
                 torch.nn.utils.clip_grad_norm_(loss_module.parameters(), cfg.max_grad_norm)
-                if cfg.lr_schedule == "adaptive":  # KL of the pre-step policy, as rsl_rl, sets this step's lr
+                if cfg.lr_schedule == "adaptive" and actor_on:  # KL of the pre-step policy, as rsl_rl, sets this step's lr
                     analytic = cfg.kl_estimator == "analytic"
                     kl_last = _policy_kl(ac, batch) if analytic else float(losses["kl_approx"])
                     kls.append(kl_last)
@@ -417,14 +438,19 @@ def _train(
 
     # ---- end: final checkpoint, policy file, final evaluation
     ckpt_path = policy_path = None
+    finished = st["frames"] >= cfg.total_frames
     if ckpt_dir is not None:
         ckpt_path = save_checkpoint(ckpt_dir / CHECKPOINT_NAME, checkpoint_state())
-        policy_path = save_policy(ckpt_dir / POLICY_NAME, ac.actor.state_dict(), meta)
-    finished = st["frames"] >= cfg.total_frames
     if eval_fn is not None and finished:
         final = run_eval()
         if st["curve"]:
             st["curve"][-1]["eval"] = final
+    best_eval = None
+    if cfg.keep_best and st.get("best_actor") is not None and finished:
+        ac.actor.load_state_dict(st["best_actor"])  # the checkpoint above keeps the last state for resuming
+        best_eval = st["best_row"]
+    if ckpt_dir is not None:
+        policy_path = save_policy(ckpt_dir / POLICY_NAME, ac.actor.state_dict(), {**meta, **(policy_extra or {})})
     wall = st["wall_s"]
     return TrainResult(
         actor=ac.actor,
@@ -440,6 +466,7 @@ def _train(
         meta=meta,
         checkpoint_path=ckpt_path,
         policy_path=policy_path,
+        best_eval=best_eval,
     )
 
 

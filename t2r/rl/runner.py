@@ -73,16 +73,52 @@ def train_robot(
 
     urdf = resolve_robot(robot, bank, cfg)
     sim = cfg.sim
+    t0 = time.perf_counter()
+    prior = gait_prior_for(urdf, sim, progress)
+    extra: dict[str, Any] = {"robot": str(urdf)}
+    files: dict[str, Callable[[Path], Any]] = {}
+    policy_extra = None
+    if prior is not None:
+        extra["gait_prior"] = {"wall_s": round(time.perf_counter() - t0, 2),
+                               "speeds": {k: round(p.speed, 4) for k, p in prior.patterns.items()}}
+        files["gait_prior.json"] = prior.save
+        policy_extra = {"gait_prior": prior.to_dict()}
 
     def make_env(n: int, seed: int | None = None) -> BatchedLocomotionEnv:
-        return BatchedLocomotionEnv(urdf, sim, n, seed=cfg.ppo.seed if seed is None else seed)
+        return BatchedLocomotionEnv(urdf, sim, n, seed=cfg.ppo.seed if seed is None else seed, gait_prior=prior)
 
     def eval_fn(actor, frames):
         return locomotion_eval(lambda n: make_env(n, seed=10_000), actor, speed_limit=sim.velocity,
                                seconds=sim.episode_s)
 
     return _train_and_write(lambda: make_env(sim.n_envs), cfg, out_dir, eval_fn, progress,
-                            {"robot": str(urdf)}, robot_keys=True)
+                            extra, robot_keys=True, files=files, policy_extra=policy_extra, t0=t0)
+
+
+def gait_prior_for(urdf: str | Path, sim, progress: Callable | None = None):
+    """The gait prior of ``sim.gait_prior`` for ``urdf`` (searched now), or None when disabled."""
+    if not sim.gait_prior.enabled:
+        return None
+    from t2r.sim.gait_search import search_gait_prior
+
+    def report(r):
+        if progress is not None:
+            progress(GaitSearchProgress(r.round + 1, sim.gait_prior.rounds, r.best_speed, r.wall_s))
+
+    prior, _ = search_gait_prior(urdf, sim, progress=report)
+    return prior
+
+
+class GaitSearchProgress:
+    """Progress of the gait-prior search (rendered by the CLI like training progress)."""
+
+    def __init__(self, round_: int, rounds: int, best_speed: dict[str, float], wall_s: float) -> None:
+        self.round, self.rounds, self.best_speed, self.wall_s = round_, rounds, best_speed, wall_s
+
+    def __str__(self) -> str:
+        speeds = " ".join(f"{k} {v:.2f}" for k, v in self.best_speed.items())
+        step = f"round {self.round}/{self.rounds}" if self.round <= self.rounds else "validation"
+        return f"gait search {step} ({self.wall_s:.0f} s): best {speeds}"
 
 
 def train_dmc(name: str, frames: int, cfg: Config, out_dir: str | Path, frame_skip: int = 4,
@@ -91,7 +127,9 @@ def train_dmc(name: str, frames: int, cfg: Config, out_dir: str | Path, frame_sk
     from t2r.rl.bench import episode_returns, make_dmc_env, parse_dmc
 
     domain, task = parse_dmc(name)
-    ppo = cfg.ppo.model_copy(update={"total_frames": int(frames)})
+    # a dm-control eval reports mean_return only: any other keep_best metric is a robot metric
+    keep = cfg.ppo.keep_best if cfg.ppo.keep_best == "mean_return" else None
+    ppo = cfg.ppo.model_copy(update={"total_frames": int(frames), "keep_best": keep})
     cfg = cfg.model_copy(update={"ppo": ppo})
     make_dmc_env(domain, task, frame_skip=frame_skip).close()  # fail fast on a bad name
 
@@ -108,18 +146,24 @@ def train_dmc(name: str, frames: int, cfg: Config, out_dir: str | Path, frame_sk
                             robot_keys=False)
 
 
-def _train_and_write(env_fn, cfg: Config, out_dir, eval_fn, progress, extra: dict, robot_keys: bool) -> dict:
+def _train_and_write(env_fn, cfg: Config, out_dir, eval_fn, progress, extra: dict, robot_keys: bool,
+                     files: dict[str, Callable[[Path], Any]] | None = None, policy_extra: dict | None = None,
+                     t0: float | None = None) -> dict:
     from t2r.rl.ppo import train
     from t2r.viz.plots import plot_learning_curve
 
     out_dir = Path(out_dir)
-    t0 = time.perf_counter()
+    t0 = time.perf_counter() if t0 is None else t0
     with atomic_dir(out_dir, marker="metrics.json") as tmp:
-        result = train(env_fn, cfg.ppo, progress=progress, checkpoint_dir=tmp, eval_fn=eval_fn)
-        final = result.evals[-1] if result.evals else {}
+        for name, write in (files or {}).items():
+            write(tmp / name)
+        result = train(env_fn, cfg.ppo, progress=progress, checkpoint_dir=tmp, eval_fn=eval_fn,
+                       policy_extra=policy_extra)
+        final = result.best_eval or (result.evals[-1] if result.evals else {})
         if robot_keys:
             evaluation = {k: final.get(k) for k in ROBOT_EVAL_KEYS}
-            evaluation.update({k: v for k, v in final.items() if k not in evaluation and k not in ("frames", "wall_s")})
+            skip = ("frames", "wall_s", "grid")  # the per-command grid rows stay in metrics.json
+            evaluation.update({k: v for k, v in final.items() if k not in evaluation and k not in skip})
         else:
             evaluation = {k: None for k in ROBOT_EVAL_KEYS}
             evaluation["mean_return"] = final.get("mean_return")
@@ -131,6 +175,8 @@ def _train_and_write(env_fn, cfg: Config, out_dir, eval_fn, progress, extra: dic
             "wall_s": round(result.wall_s, 2),
             "frames_per_s": round(result.frames_per_s, 1),
             "eval": evaluation,
+            "kept": None if result.best_eval is None else {"frames": result.best_eval["frames"],
+                                                           "metric": cfg.ppo.keep_best},
             "policy": str(out_dir.resolve() / "policy.pt"),
         }
         metrics = {**summary, "curve": result.curve, "evals": result.evals}

@@ -10,6 +10,7 @@ qvel) fully determines the next step and env i equals a dm-control task seeded f
 Terrain: pass a pre-built arena (``arena=``, e.g. ``t2r.sim.terrain.build_arena(...).mjcf_model``),
 a ``spawn_fn(env_index, rng) -> (x, y, ground_z)`` and, for a curriculum, a
 ``reset_callback(ids, final_qpos)`` that sees where each env ended before it is reset.
+A ``gait_prior`` (:class:`~t2r.sim.gait_prior.GaitPrior`) is added to the joint targets.
 
 Partial resets honour the ``"_reset"`` mask. An env that goes unstable (non-finite state,
 |qvel| above ``unstable_vel``, or MuJoCo's own divergence reset) is reset on the spot,
@@ -35,6 +36,7 @@ from torchrl.envs import EnvBase
 from t2r.config import SimConfig
 from t2r.robot.model import build_scene, scene_index
 from t2r.sim.commands import heading_yaw_command
+from t2r.sim.gait_prior import GaitPrior
 from t2r.sim.core import LocomotionCore, SpawnFn, env_generators, foot_xy
 from t2r.sim.observations import diagonal_phase_offsets, yaw_from_quat
 
@@ -57,6 +59,7 @@ class BatchedLocomotionEnv(EnvBase):
         spawn_fn: SpawnFn | None = None,
         reset_callback: Callable[[np.ndarray, np.ndarray], None] | None = None,
         nthreads: int | None = None,
+        gait_prior: GaitPrior | None = None,
         dtype: torch.dtype = torch.float32,
         device: str | torch.device = "cpu",
     ) -> None:
@@ -73,7 +76,7 @@ class BatchedLocomotionEnv(EnvBase):
         self.index = scene_index(scene, self._physics)
         self._seed = cfg.seed if seed is None else seed
         offsets = diagonal_phase_offsets(foot_xy(scene, self._physics))
-        self.core = LocomotionCore(n, self.index, cfg, env_generators(self._seed, n), spawn_fn, offsets)
+        self.core = LocomotionCore(n, self.index, cfg, env_generators(self._seed, n), spawn_fn, offsets, gait_prior)
         m = self.model
         self.nthreads = int(nthreads or cfg.nthreads)
         self._datas = [mujoco.MjData(m) for _ in range(self.nthreads)]
@@ -293,6 +296,7 @@ class BatchedLocomotionEnv(EnvBase):
             "stance_time": core.stance_time,
             "last_contact": core.last_contact,
             "episode_step": core.episode_step,
+            "tracked_vel": core.tracked_vel,
             "rng": np.stack([_pcg64_to_bytes(r) for r in core.rngs]),
         }
         return {k: torch.from_numpy(np.array(v, copy=True)) for k, v in arrays.items()}
@@ -313,7 +317,8 @@ class BatchedLocomotionEnv(EnvBase):
         self._truncated[:] = snap["truncated"]
         core.commands.cmd[:] = snap["cmd"]
         core.commands.steps[:] = snap["cmd_steps"]
-        for name in ("actions", "last_actions", "last_joint_vel", "setpoint", "air_time", "stance_time"):
+        for name in ("actions", "last_actions", "last_joint_vel", "setpoint", "air_time", "stance_time",
+                     "tracked_vel"):
             setattr(core, name, snap[name].copy())
         core.last_contact = snap["last_contact"].astype(bool).copy()
         core.episode_step[:] = snap["episode_step"]

@@ -18,6 +18,7 @@ import numpy as np
 from t2r.config import SimConfig
 from t2r.robot.model import SceneIndex
 from t2r.robot.servo import ServoSpec, net_torque, setpoint_ramp
+from t2r.sim.gait_prior import GaitPrior
 from t2r.sim.commands import CommandRanges, CommandState, heading_yaw_command
 from t2r.sim.observations import BaseState, clock_features, compute_observation, policy_obs_dim
 from t2r.sim.rewards import REWARD_TERMS, RewardContext, compute_rewards
@@ -67,6 +68,7 @@ class LocomotionCore:
         rngs: list[np.random.Generator],
         spawn_fn: SpawnFn | None = None,
         foot_phase_offset: np.ndarray | None = None,
+        gait_prior: GaitPrior | None = None,
     ) -> None:
         if len(rngs) != n:
             raise ValueError(f"need {n} generators, got {len(rngs)}")
@@ -81,6 +83,14 @@ class LocomotionCore:
         j, f = index.n_joints, len(index.foot_sensor)
         self.obs_dim = policy_obs_dim(j, cfg)
         self.clock_hz = float(cfg.gait_clock_hz)
+        if gait_prior is not None:
+            if gait_prior.n_joints != index.n_joints:
+                raise ValueError(f"gait prior has {gait_prior.n_joints} joints, the robot {index.n_joints}")
+            if self.clock_hz <= 0:
+                raise ValueError("a gait prior needs sim.gait_clock_hz > 0")
+            # the clock the policy sees is the prior's
+            self.clock_hz = float(gait_prior.freq_hz)
+        self.gait_prior = gait_prior
         self.foot_phase_offset = np.zeros(f) if foot_phase_offset is None else np.asarray(foot_phase_offset, float)
         self.term_names = tuple(REWARD_TERMS)
         self.actions = np.zeros((n, j))
@@ -91,6 +101,7 @@ class LocomotionCore:
         self.stance_time = np.zeros((n, f))
         self.last_contact = np.zeros((n, f), dtype=bool)
         self.episode_step = np.zeros(n, dtype=np.int64)
+        self.tracked_vel = np.zeros((n, 3))  # EMA of (vx, vy, yaw rate) when cfg.tracking_window_s > 0
 
     # ------------------------------------------------------------------ reset
     def reset(self, ids: np.ndarray, template_qpos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -125,6 +136,7 @@ class LocomotionCore:
         self.stance_time[ids] = 0.0
         self.last_contact[ids] = False
         self.episode_step[ids] = 0
+        self.tracked_vel[ids] = 0.0
         return qpos, qvel
 
     def observe(self, qpos: np.ndarray, qvel: np.ndarray, ids: np.ndarray | None = None) -> np.ndarray:
@@ -148,13 +160,17 @@ class LocomotionCore:
     def controls(self, actions: np.ndarray) -> np.ndarray:
         """Store the actions and return the PD set-points for every substep (N, decimation, nu).
 
-        target = action_scale·a + default, clipped to the joint range; the set-point moves
-        towards it at ≤ ``velocity`` rad/s (:func:`~t2r.robot.servo.setpoint_ramp`).
+        target = action_scale·a + default (+ the gait prior's offsets at this step's clock phase
+        and command), clipped to the joint range; the set-point moves towards it at
+        ≤ ``velocity`` rad/s (:func:`~t2r.robot.servo.setpoint_ramp`).
         """
         a = np.clip(np.asarray(actions, dtype=np.float64), -self.cfg.action_clip, self.cfg.action_clip)
         self.actions = a
         lim = self.servo.joint_range
-        target = np.clip(self.cfg.action_scale * a + self.index.default_joint_pos, -lim, lim)
+        target = self.cfg.action_scale * a + self.index.default_joint_pos
+        if self.gait_prior is not None:
+            target = target + self.gait_prior.offsets(self.gait_phase(self.episode_step), self.commands.cmd)
+        target = np.clip(target, -lim, lim)
         ramp = setpoint_ramp(self.setpoint, target, self.cfg.decimation, self.cfg.dt, self.servo.velocity)
         self.setpoint = ramp[:, -1].copy()
         return ramp
@@ -180,6 +196,12 @@ class LocomotionCore:
         self.air_time += dt
         self.stance_time += dt
         torque = net_torque(sensordata[:, idx.force_sensor], state.joint_vel, self.servo)
+        tracked = None
+        if cfg.tracking_window_s > 0:
+            alpha = dt / (cfg.tracking_window_s + dt)
+            now = np.column_stack([state.lin_vel[:, :2], state.ang_vel[:, 2]])
+            self.tracked_vel += alpha * (now - self.tracked_vel)
+            tracked = self.tracked_vel.copy()
         ctx = RewardContext(
             commands=self.commands.cmd[:, :3],
             lin_vel=state.lin_vel,
@@ -203,6 +225,7 @@ class LocomotionCore:
             contact=contact,
             gait_phase=self.gait_phase(self.episode_step) if self.clock_hz > 0 else None,
             foot_phase_offset=self.foot_phase_offset,
+            tracked_vel=tracked,
         )
         reward, terms = compute_rewards(ctx, self.weights, cfg.only_positive_rewards)
         power = np.sum(np.abs(state.joint_vel * torque), axis=1)

@@ -40,6 +40,23 @@ class RewardContext:
     contact: np.ndarray | None = None  # (N, F) bool foot contact now
     gait_phase: np.ndarray | None = None  # (N,) gait-clock phase in cycles (None: no clock)
     foot_phase_offset: np.ndarray | None = None  # (F,) cycles; 0 / 0.5 for the two diagonal pairs
+    tracked_vel: np.ndarray | None = None  # (N, 3) vx, vy, yaw rate averaged over the tracking window
+
+    @property
+    def track_xy(self) -> np.ndarray:
+        """(N, 2) body vx, vy the tracking terms compare with the command.
+
+        The instantaneous velocity (the paper's) or, with ``sim.tracking_window_s > 0``, its
+        moving average over about a gait cycle — a walking body surges and yaws within every
+        stride, and an instantaneous kernel pays a robot more for standing than for a gait whose
+        mean velocity is right.
+        """
+        return self.lin_vel[:, :2] if self.tracked_vel is None else self.tracked_vel[:, :2]
+
+    @property
+    def track_yaw(self) -> np.ndarray:
+        """(N,) yaw rate the tracking term compares with the command (see :attr:`track_xy`)."""
+        return self.ang_vel[:, 2] if self.tracked_vel is None else self.tracked_vel[:, 2]
 
 
 RewardFn = Callable[[RewardContext], np.ndarray]
@@ -47,13 +64,13 @@ RewardFn = Callable[[RewardContext], np.ndarray]
 
 def tracking_lin_vel(c: RewardContext) -> np.ndarray:
     """exp(−‖v*_xy − v_xy‖² / σ)."""
-    return np.exp(-np.sum((c.commands[:, :2] - c.lin_vel[:, :2]) ** 2, axis=1) / c.tracking_sigma)
+    return np.exp(-np.sum((c.commands[:, :2] - c.track_xy) ** 2, axis=1) / c.tracking_sigma)
 
 
 def tracking_ang_vel(c: RewardContext) -> np.ndarray:
     """exp(−(ω*_z − ω_z)² / σ_yaw) (σ_yaw defaults to the linear σ)."""
     sigma = c.tracking_sigma if c.tracking_sigma_yaw is None else c.tracking_sigma_yaw
-    return np.exp(-((c.commands[:, 2] - c.ang_vel[:, 2]) ** 2) / sigma)
+    return np.exp(-((c.commands[:, 2] - c.track_yaw) ** 2) / sigma)
 
 
 def lin_vel_z(c: RewardContext) -> np.ndarray:
@@ -126,7 +143,7 @@ def lin_vel_progress(c: RewardContext) -> np.ndarray:
     cmd = c.commands[:, :2]
     speed = np.linalg.norm(cmd, axis=1)
     safe = np.maximum(speed, 1e-9)
-    along = np.sum(c.lin_vel[:, :2] * cmd, axis=1) / safe
+    along = np.sum(c.track_xy * cmd, axis=1) / safe
     return np.where(_moving(c), np.clip(along / safe, -1.0, 1.0), 0.0)
 
 

@@ -22,6 +22,7 @@ from dm_env import specs
 from t2r.config import SimConfig
 from t2r.robot.model import Scene, build_scene, scene_index
 from t2r.sim.core import LocomotionCore, SpawnFn, StepResult, env_generators, foot_xy
+from t2r.sim.gait_prior import GaitPrior
 from t2r.sim.observations import diagonal_phase_offsets, policy_obs_dim
 
 
@@ -36,8 +37,10 @@ class LocomotionTask(composer.Task):
         seed: int | None = None,
         env_index: int = 0,
         spawn_fn: SpawnFn | None = None,
+        gait_prior: GaitPrior | None = None,
     ) -> None:
         self.cfg = cfg or scene.cfg
+        self._gait_prior = gait_prior
         self._scene = scene
         self._seed = self.cfg.seed if seed is None else seed
         self._env_index = env_index
@@ -75,7 +78,7 @@ class LocomotionTask(composer.Task):
             index = scene_index(self._scene, physics)
             rngs = env_generators(self._seed, 1, self._env_index)
             offsets = diagonal_phase_offsets(foot_xy(self._scene, physics))
-            self.core = LocomotionCore(1, index, self.cfg, rngs, self._spawn_fn, offsets)
+            self.core = LocomotionCore(1, index, self.cfg, rngs, self._spawn_fn, offsets, self._gait_prior)
         template = physics.model.qpos0.copy()
         qpos, qvel = self.core.reset(np.array([0]), template)
         self.set_state(physics, qpos[0], qvel[0])
@@ -131,6 +134,7 @@ def make_dm_env(
     env_index: int = 0,
     arena: composer.Entity | mjcf.RootElement | None = None,
     spawn_fn: SpawnFn | None = None,
+    gait_prior: GaitPrior | None = None,
 ) -> composer.Environment:
     """A dm-control ``composer.Environment`` of the locomotion task for a URDF robot.
 
@@ -140,7 +144,7 @@ def make_dm_env(
     """
     cfg = cfg or SimConfig()
     scene = build_scene(robot_urdf, cfg, arena)
-    task = LocomotionTask(scene, cfg, seed=seed, env_index=env_index, spawn_fn=spawn_fn)
+    task = LocomotionTask(scene, cfg, seed=seed, env_index=env_index, spawn_fn=spawn_fn, gait_prior=gait_prior)
     return composer.Environment(
         task,
         time_limit=float("inf"),

@@ -1,0 +1,155 @@
+"""A command-conditioned periodic gait prior (a trajectory generator) for residual policies.
+
+A :class:`GaitPattern` is an open-loop joint oscillation about the default pose,
+``offset_j(φ) = bias_j + amp_j · sin(2π(φ + phase_j))`` with φ the gait-clock phase in cycles,
+that moves the robot along one *direction* (``x+``, ``x-``, ``y+``, ``y-``, ``yaw+``, ``yaw-``)
+at a measured ``speed`` (m/s or rad/s). A :class:`GaitPrior` holds one pattern per direction
+at a shared clock frequency and blends them by the command:
+
+    prior(φ, cmd) = Σ_d  w_d(cmd) · offset_d(φ),   w_d = clip((cmd · e_d) / (full_at · speed_d), 0, 1)
+
+with the linear directions' weights scaled to Σ ≤ 1 and the yaw weights added on top
+(:meth:`GaitPrior.weights`): a zero command gives the default pose (stand), vx ≥ speed_x+
+plays the ``x+`` pattern in full, a diagonal command mixes two gaits at half amplitude each,
+and a steering command adds a little of a turning gait to the walking one. With ``sim.gait_prior.enabled`` the
+env adds the prior to the policy's joint targets (``target = default + prior + scale·a``),
+and PPO learns the residual: steering, balance, speed tracking. This is the
+trajectory-generator idea of PMTG (Iscen et al. 2018) and of Lee et al. 2020 — the policy
+starts from a gait the servo can play instead of exploring one out of 50 Hz white noise,
+which the soft servo filters away. Patterns come from :mod:`t2r.sim.gait_search`.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from t2r.errors import InputError
+
+#: direction name → unit command vector (vx, vy, yaw)
+DIRECTIONS: dict[str, tuple[float, float, float]] = {
+    "x+": (1.0, 0.0, 0.0),
+    "x-": (-1.0, 0.0, 0.0),
+    "y+": (0.0, 1.0, 0.0),
+    "y-": (0.0, -1.0, 0.0),
+    "yaw+": (0.0, 0.0, 1.0),
+    "yaw-": (0.0, 0.0, -1.0),
+}
+
+
+@dataclass(frozen=True)
+class GaitPattern:
+    """One open-loop joint oscillation (rad, cycles) and the speed it reached along its direction."""
+
+    amp: np.ndarray  # (nu,) rad
+    phase: np.ndarray  # (nu,) cycles
+    bias: np.ndarray  # (nu,) rad, relative to the default pose
+    speed: float  # m/s (linear directions) or rad/s (yaw) measured by the search
+
+    def offsets(self, phase: np.ndarray) -> np.ndarray:
+        """Joint offsets (N, nu) at clock phases ``phase`` (N,) in cycles."""
+        ph = np.asarray(phase, dtype=np.float64)[:, None]
+        return self.bias[None, :] + self.amp[None, :] * np.sin(2.0 * np.pi * (ph + self.phase[None, :]))
+
+    def to_dict(self) -> dict:
+        return {"amp": self.amp.tolist(), "phase": self.phase.tolist(), "bias": self.bias.tolist(),
+                "speed": float(self.speed)}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> GaitPattern:
+        return cls(np.asarray(d["amp"], float), np.asarray(d["phase"], float), np.asarray(d["bias"], float),
+                   float(d["speed"]))
+
+
+@dataclass(frozen=True)
+class GaitPrior:
+    """Patterns per direction at one clock frequency, blended by the command (see module doc)."""
+
+    freq_hz: float
+    patterns: dict[str, GaitPattern]
+    min_speed: float = 0.02  # patterns slower than this are too weak to use and get weight 0
+    full_at: float = 1.0  # a pattern plays at full amplitude from this fraction of its speed up
+    blend: str = "sum"  # "sum" (module doc) or "dominant": only the largest weight plays
+    meta: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        unknown = set(self.patterns) - set(DIRECTIONS)
+        if unknown:
+            raise InputError(f"gait prior: unknown direction(s) {sorted(unknown)}; use {list(DIRECTIONS)}")
+        if self.blend not in ("sum", "dominant"):
+            raise InputError(f"gait prior: blend {self.blend!r}; use 'sum' or 'dominant'")
+        sizes = {p.amp.size for p in self.patterns.values()}
+        if len(sizes) > 1:
+            raise InputError(f"gait prior: patterns disagree on the joint count {sorted(sizes)}")
+
+    @property
+    def n_joints(self) -> int:
+        return next(iter(self.patterns.values())).amp.size if self.patterns else 0
+
+    def weights(self, commands: np.ndarray) -> np.ndarray:
+        """Blend weights (N, D) in [0, 1] for commands (N, 3), D = len(patterns) in dict order.
+
+        A pattern plays in full from ``full_at`` × its speed up (below, its amplitude scales
+        down linearly). The linear directions share one full pattern (their weights are scaled
+        to Σ ≤ 1: superposed full gaits ask for joint motions no gait was tested with, and
+        fall); the yaw patterns add on top, so a small steering command leaves the gait intact.
+        """
+        cmd = np.asarray(commands, dtype=np.float64)[:, :3]
+        w = np.zeros((cmd.shape[0], len(self.patterns)))
+        linear = np.zeros(len(self.patterns), dtype=bool)
+        for k, (name, pat) in enumerate(self.patterns.items()):
+            linear[k] = DIRECTIONS[name][2] == 0.0
+            if pat.speed < self.min_speed:
+                continue
+            along = cmd @ np.asarray(DIRECTIONS[name])
+            w[:, k] = np.clip(along / (self.full_at * pat.speed), 0.0, 1.0)
+        if self.blend == "dominant":  # play only the best-matching tested gait (or stand)
+            keep = np.zeros_like(w, dtype=bool)
+            keep[np.arange(w.shape[0]), np.argmax(w, axis=1)] = True
+            return np.where(keep, w, 0.0)
+        total = w[:, linear].sum(axis=1, keepdims=True)
+        w[:, linear] /= np.maximum(total, 1.0)
+        return w
+
+    def offsets(self, phase: np.ndarray, commands: np.ndarray) -> np.ndarray:
+        """Prior joint offsets (N, nu) for clock phases (N,) in cycles and commands (N, 3)."""
+        w = self.weights(commands)
+        out = np.zeros((w.shape[0], self.n_joints))
+        for k, pat in enumerate(self.patterns.values()):
+            if w[:, k].any():
+                out += w[:, k : k + 1] * pat.offsets(phase)
+        return out
+
+    # ------------------------------------------------------------------ io
+    def to_dict(self) -> dict:
+        return {"freq_hz": float(self.freq_hz), "min_speed": float(self.min_speed), "full_at": float(self.full_at),
+                "blend": self.blend,
+                "patterns": {k: p.to_dict() for k, p in self.patterns.items()}, "meta": self.meta}
+
+    @classmethod
+    def from_dict(cls, d: dict, source: str = "gait prior") -> GaitPrior:
+        try:
+            return cls(float(d["freq_hz"]), {k: GaitPattern.from_dict(v) for k, v in d["patterns"].items()},
+                       float(d.get("min_speed", 0.02)), float(d.get("full_at", 1.0)), str(d.get("blend", "sum")),
+                       dict(d.get("meta", {})))
+        except (KeyError, TypeError, ValueError) as exc:
+            raise InputError(f"{source}: not a gait prior ({exc.__class__.__name__}: {exc})") from None
+
+    def save(self, path: str | Path) -> Path:
+        """Write the prior as JSON (atomically) and return the path."""
+        from t2r.util.atomic import write_json_atomic
+
+        return write_json_atomic(Path(path), self.to_dict())
+
+    @classmethod
+    def load(cls, path: str | Path) -> GaitPrior:
+        """Read a prior written by :meth:`save`."""
+        path = Path(path)
+        try:
+            data = json.loads(path.read_text())
+        except (OSError, json.JSONDecodeError) as exc:
+            raise InputError(f"{path}: cannot read the gait prior ({exc})") from None
+        return cls.from_dict(data, source=str(path))

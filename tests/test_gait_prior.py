@@ -1,0 +1,162 @@
+"""Gait prior (trajectory generator) and its open-loop search."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from t2r.config import SimConfig, load_config
+from t2r.errors import InputError
+from t2r.sim.gait_prior import GaitPattern, GaitPrior
+from t2r.sim.gait_search import direction_scores, search_gait_prior
+
+
+def _pattern(nu=8, amp=0.4, phase=0.25, bias=0.1, speed=0.2):
+    return GaitPattern(np.full(nu, amp), np.full(nu, phase), np.full(nu, bias), speed)
+
+
+def test_pattern_offsets_known_values():
+    p = _pattern(nu=2, amp=0.5, phase=0.25, bias=0.1)
+    # sin(2π(φ + 0.25)) = cos(2πφ): 1 at φ = 0, 0 at φ = 0.25, −1 at φ = 0.5
+    out = p.offsets(np.array([0.0, 0.25, 0.5]))
+    np.testing.assert_allclose(out[:, 0], [0.6, 0.1, -0.4], atol=1e-12)
+    assert out.shape == (3, 2)
+
+
+def test_weights_follow_the_command():
+    prior = GaitPrior(1.5, {"x+": _pattern(speed=0.2), "y-": _pattern(speed=0.1), "yaw+": _pattern(speed=1.0)})
+    cmd = np.array([
+        [0.0, 0.0, 0.0],  # stand
+        [0.2, 0.0, 0.0],  # full x+
+        [0.1, 0.0, 0.0],  # half x+
+        [-0.3, 0.0, 0.0],  # backwards: no x- pattern → nothing
+        [0.4, -0.05, 0.5],  # clipped x+, half y-, half yaw+
+    ])
+    w = prior.weights(cmd)
+    # the last one: raw [1, 0.5, 0.5]; the linear pair shares one pattern (Σ ≤ 1), yaw adds on top
+    np.testing.assert_allclose(w, [[0, 0, 0], [1, 0, 0], [0.5, 0, 0], [0, 0, 0], [2 / 3, 1 / 3, 0.5]], atol=1e-12)
+    # zero command → the default pose
+    assert np.all(prior.offsets(np.zeros(1), cmd[:1]) == 0.0)
+    # blended offsets are the weighted sum of the patterns
+    ph = np.array([0.3])
+    expect = (2 / 3 * prior.patterns["x+"].offsets(ph) + 1 / 3 * prior.patterns["y-"].offsets(ph)
+              + 0.5 * prior.patterns["yaw+"].offsets(ph))
+    np.testing.assert_allclose(prior.offsets(ph, cmd[4:5]), expect)
+    # full_at: full amplitude from that fraction of the pattern's speed up
+    half = GaitPrior(1.5, {"x+": _pattern(speed=0.2)}, full_at=0.5)
+    np.testing.assert_allclose(half.weights(np.array([[0.05, 0, 0], [0.1, 0, 0], [0.3, 0, 0]]))[:, 0], [0.5, 1, 1])
+    assert GaitPrior.from_dict(half.to_dict()).full_at == 0.5
+
+
+def test_too_slow_patterns_are_unused():
+    prior = GaitPrior(1.5, {"x+": _pattern(speed=0.005)})
+    assert prior.weights(np.array([[0.3, 0.0, 0.0]]))[0, 0] == 0.0
+
+
+def test_prior_validation_and_roundtrip(tmp_path):
+    with pytest.raises(InputError, match="unknown direction"):
+        GaitPrior(1.5, {"sideways": _pattern()})
+    with pytest.raises(InputError, match="joint count"):
+        GaitPrior(1.5, {"x+": _pattern(nu=8), "x-": _pattern(nu=6)})
+    prior = GaitPrior(1.8, {"x+": _pattern(), "yaw-": _pattern(amp=0.2, speed=0.9)}, meta={"robot": "r.urdf"})
+    path = prior.save(tmp_path / "gait_prior.json")
+    back = GaitPrior.load(path)
+    assert back.freq_hz == 1.8 and list(back.patterns) == ["x+", "yaw-"] and back.meta == {"robot": "r.urdf"}
+    np.testing.assert_array_equal(back.patterns["yaw-"].amp, prior.patterns["yaw-"].amp)
+    (tmp_path / "bad.json").write_text(json.dumps({"freq_hz": 1.0}))
+    with pytest.raises(InputError, match="bad.json: not a gait prior"):
+        GaitPrior.load(tmp_path / "bad.json")
+    with pytest.raises(InputError, match="cannot read"):
+        GaitPrior.load(tmp_path / "missing.json")
+
+
+def test_config_requires_a_clock():
+    with pytest.raises(InputError, match="gait_clock_hz"):
+        load_config([], None, ["sim.gait_prior.enabled=true"])
+    assert load_config([], None, ["sim.gait_prior.enabled=true", "sim.gait_clock_hz=1.5"]).sim.gait_prior.enabled
+
+
+def test_direction_scores():
+    disp = np.array([[1.0, 0.0], [1.0, 0.5], [-1.0, 0.0], [0.0, 0.0]])
+    dyaw = np.array([0.0, 0.0, 0.0, 2.0])
+    s, v = direction_scores("x+", disp, dyaw, seconds=2.0, lever_m=0.2, drift_weight=0.5)
+    np.testing.assert_allclose(v, [0.5, 0.5, -0.5, 0.0])
+    np.testing.assert_allclose(s, [0.5, 0.5 - 0.5 * 0.25, -0.5, -0.5 * 0.2 * 1.0])
+    s, v = direction_scores("y-", disp, dyaw, seconds=2.0, lever_m=0.2, drift_weight=0.5)
+    np.testing.assert_allclose(v, [0.0, -0.25, 0.0, 0.0])
+    s, v = direction_scores("yaw-", disp, -dyaw, seconds=2.0, lever_m=0.2, drift_weight=0.5)
+    np.testing.assert_allclose(v, [0.0, 0.0, 0.0, 1.0])
+    np.testing.assert_allclose(s[3], 0.2)
+    np.testing.assert_allclose(s[0], -0.5 * 0.5)
+
+
+@pytest.mark.testdata
+def test_env_plays_the_prior_under_zero_actions(peer_frog_urdf):
+    from t2r.sim.batched import BatchedLocomotionEnv
+
+    cfg = SimConfig(gait_clock_hz=1.5, self_collision=False)
+    prior = GaitPrior(1.5, {"x+": _pattern(amp=0.3, phase=0.0, bias=0.0, speed=0.2)})
+    env = BatchedLocomotionEnv(peer_frog_urdf, cfg, 2, seed=0, gait_prior=prior)
+    td = env.reset()
+    td.set("observation", env.set_commands(np.array([[0.2, 0.0, 0.0], [0.0, 0.0, 0.0]])))
+    env.record_controls = []
+    from torchrl.envs.utils import step_mdp
+
+    for _ in range(10):
+        td.set("action", torch.zeros(2, env.model.nu))
+        td = step_mdp(env.step(td))
+    # set-points of the last substep of step k follow default + 0.3 sin(2π f k dt) (no ramp limit hit)
+    k = 9
+    want = env.index.default_joint_pos + 0.3 * np.sin(2 * np.pi * 1.5 * k * env.core.control_dt)
+    np.testing.assert_allclose(env.record_controls[-1][1][0, -1], want, atol=1e-9)
+    # the zero-command env stands at the default pose
+    np.testing.assert_allclose(env.record_controls[-1][1][1, -1], env.index.default_joint_pos, atol=1e-9)
+    with pytest.raises(ValueError, match="joints"):
+        BatchedLocomotionEnv(peer_frog_urdf, cfg, 1, gait_prior=GaitPrior(1.5, {"x+": _pattern(nu=6)}))
+
+
+@pytest.mark.testdata
+def test_search_finds_a_forward_gait(peer_frog_urdf):
+    cfg = load_config(["smoke"], None, [
+        "sim.gait_clock_hz=1.5", "sim.gait_prior.enabled=true", "sim.gait_prior.directions=[x+, x-]",
+        "sim.gait_prior.population=32", "sim.gait_prior.rounds=2", "sim.gait_prior.episode_s=2.0",
+        "sim.gait_prior.warmup_s=0.5", "sim.gait_prior.validate_s=2.0", "sim.self_collision=false",
+        "sim.gait_prior.drift_weight=0",  # score = speed along the direction: what this test checks
+    ]).sim
+    seen = []
+    prior, rounds = search_gait_prior(peer_frog_urdf, cfg, progress=seen.append)
+    assert [r.round for r in seen] == [0, 1, 2] and rounds == seen  # two rounds + validation
+    assert set(prior.patterns) == {"x+", "x-"} and prior.freq_hz == 1.5
+    # 64 random gaits, refined once, do move the frog both ways; with no drift penalty the
+    # validated score is the pattern's (mean) speed
+    assert prior.patterns["x+"].speed > 0.02 and prior.patterns["x-"].speed > 0.02
+    assert rounds[-1].best_score["x+"] == pytest.approx(prior.patterns["x+"].speed)
+    assert prior.meta["env_steps"] == 3 * 64 * 100
+    # the pattern respects the bounds
+    p = prior.patterns["x+"]
+    assert (p.amp >= 0).all() and (p.amp <= 1.0).all() and (np.abs(p.bias) <= 0.5).all()
+
+
+@pytest.mark.testdata
+def test_train_with_prior_writes_it_and_stores_it_in_the_policy(peer_frog_urdf, tmp_path):
+    from t2r.rl.checkpoint import load_policy
+    from t2r.rl.runner import train_robot
+
+    cfg = load_config(["smoke"], None, [
+        "sim.gait_clock_hz=1.5", "sim.gait_prior.enabled=true", "sim.gait_prior.population=4",
+        "sim.gait_prior.rounds=1", "sim.gait_prior.episode_s=0.5", "sim.gait_prior.warmup_s=0.1",
+        "sim.gait_prior.validate_s=0.5", "sim.gait_prior.validate_top=2", "ppo.total_frames=512",
+        "sim.n_envs=8", "ppo.critic_warmup_iters=1", "sim.episode_s=2.0",
+    ])
+    seen = []
+    summary = train_robot(peer_frog_urdf, cfg, tmp_path / "out", progress=seen.append)
+    out = tmp_path / "out"
+    prior = GaitPrior.load(out / "gait_prior.json")
+    assert set(prior.patterns) == {"x+", "x-", "y+", "y-", "yaw+", "yaw-"}
+    assert summary["gait_prior"]["speeds"] == {k: round(p.speed, 4) for k, p in prior.patterns.items()}
+    assert load_policy(out / "policy.pt")["meta"]["gait_prior"] == prior.to_dict()
+    texts = [str(p) for p in seen if not hasattr(p, "frames")]
+    assert texts[0].startswith("gait search round 1/1") and texts[-1].startswith("gait search validation")
