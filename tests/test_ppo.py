@@ -280,3 +280,19 @@ def test_keep_best_returns_the_best_evaluated_policy(tmp_path):
     assert all(torch.equal(saved[k], snaps[2][k]) for k in kept)
     with pytest.raises(Exception, match="keep_best"):
         train(PointMassEnv(16), cfg.model_copy(update={"keep_best": "nope"}), eval_fn=lambda a, f: {"score": 1.0})
+
+
+def test_keep_best_survives_resume(tmp_path):
+    cfg = PPOConfig(total_frames=16 * 20 * 4, keep_best="score", **TINY)
+
+    def scorer():
+        table = {0: 1.0, 320: 7.0, 640: 2.0, 960: 3.0, 1280: 4.0}  # best at 320, before the interruption
+        return lambda actor, frames: {"score": table[frames]}
+
+    full = train(PointMassEnv(16), cfg, seed=1, eval_fn=scorer(), eval_every=320)
+    train(PointMassEnv(16), cfg, seed=1, eval_fn=scorer(), eval_every=320, checkpoint_dir=tmp_path,
+          stop_after_frames=640)
+    resumed = train(PointMassEnv(16), cfg, seed=1, eval_fn=scorer(), eval_every=320, resume_from=tmp_path)
+    assert full.best_eval["frames"] == resumed.best_eval["frames"] == 320
+    pf, pr = _params(full), _params(resumed)
+    assert all(torch.equal(pf[k], pr[k]) for k in pf)
