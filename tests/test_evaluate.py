@@ -186,3 +186,18 @@ def test_record_batched_frog_holds_commands(peer_frog_urdf):
         m = ev.summarize(tr, speed_limit=5.4)
         assert len(m["contact_fraction"]) == 4 and np.isfinite(m["vel_error_mps"]) and m["mean_joint_power_w"] >= 0
         assert 2.0 < tr.mass_kg < 3.0  # the peer frog weighs ≈ 2.2 kg
+
+
+def test_learning_curve_plot_marks_the_kept_policy(tmp_path):
+    from PIL import Image
+
+    from t2r.viz.plots import plot_learning_curve
+
+    curve = [{"frames": f, "mean_reward": 0.01 * i, "episode_return": float(i)} for i, f in enumerate((100, 200, 300))]
+    evals = [{"frames": f, "distance_m": d, "grid_mean_return": r} for f, d, r in ((0, 1.0, 5.0), (200, 3.0, 9.0))]
+    plain = plot_learning_curve(curve, evals, tmp_path / "a.png")
+    marked = plot_learning_curve(curve, evals, tmp_path / "b.png", kept_frames=200, select_key="grid_mean_return")
+    a, b = (np.asarray(Image.open(p).convert("RGB"), dtype=float) for p in (plain, marked))
+    assert a.shape == b.shape and np.abs(a - b).mean() > 0.5  # the star and the second axis are drawn
+    red = (b[..., 0] > 180) & (b[..., 1] < 80) & (b[..., 2] < 80)
+    assert red.sum() > 30 and not ((a[..., 0] > 180) & (a[..., 1] < 80) & (a[..., 2] < 80)).any()

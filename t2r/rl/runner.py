@@ -183,6 +183,8 @@ def _train_and_write(env_fn, cfg: Config, out_dir, eval_fn, progress, extra: dic
         write_json_atomic(tmp / "metrics.json", json_safe(metrics))
         (tmp / "config.json").write_text(json.dumps(cfg.model_dump(mode="json"), indent=2))
         title = extra.get("dmc") or Path(extra.get("robot", "robot")).stem
-        plot_learning_curve(result.curve, result.evals, tmp / "reward_curve.png", title=f"PPO on {title}")
+        plot_learning_curve(result.curve, result.evals, tmp / "reward_curve.png", title=f"PPO on {title}",
+                            kept_frames=None if result.best_eval is None else result.best_eval["frames"],
+                            select_key=cfg.ppo.keep_best)
     summary["seconds"] = round(time.perf_counter() - t0, 2)
     return json_safe(summary)
