@@ -308,7 +308,9 @@ def train_progress(common: Common):
     def report(p) -> None:
         if common.json and not sys.stderr.isatty():
             return
-        if not hasattr(p, "frames"):  # the gait-prior search before training
+        from t2r.rl.runner import GaitSearchProgress
+
+        if isinstance(p, GaitSearchProgress):  # the gait-prior search before training
             print(f"[train] {p}", file=sys.stderr, flush=True)
             return
         now = time.monotonic()  # at most one line every 5 s (and every evaluation, and the last)
@@ -430,7 +432,7 @@ def bench_learn_cmd(
     preset: PresetOpt = None, config: ConfigOpt = None, set: SetOpt = None,
     show_config: ShowOpt = False, json_out: JsonOpt = False, debug: DebugOpt = False,
 ) -> None:
-    """Learning benchmarks: cartpole-swingup return; robot forward distance vs zero/random baselines; e2e vs env-only frames/s."""
+    """Learning benchmarks: cartpole-swingup return; robot forward distance vs zero/random (and gait-prior-alone) baselines, learning curve, goals; e2e vs env-only frames/s."""
     common = Common(preset or ["quick"], config, set, show_config, json_out, debug)
 
     def body(cfg: Config) -> dict[str, Any]:

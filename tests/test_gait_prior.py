@@ -143,7 +143,7 @@ def test_search_finds_a_forward_gait(peer_frog_urdf):
 @pytest.mark.testdata
 def test_train_with_prior_writes_it_and_stores_it_in_the_policy(peer_frog_urdf, tmp_path):
     from t2r.rl.checkpoint import load_policy
-    from t2r.rl.runner import train_robot
+    from t2r.rl.runner import GaitSearchProgress, train_robot
 
     cfg = load_config(["smoke"], None, [
         "sim.gait_clock_hz=1.5", "sim.gait_prior.enabled=true", "sim.gait_prior.population=4",
@@ -158,5 +158,10 @@ def test_train_with_prior_writes_it_and_stores_it_in_the_policy(peer_frog_urdf, 
     assert set(prior.patterns) == {"x+", "x-", "y+", "y-", "yaw+", "yaw-"}
     assert summary["gait_prior"]["speeds"] == {k: round(p.speed, 4) for k, p in prior.patterns.items()}
     assert load_policy(out / "policy.pt")["meta"]["gait_prior"] == prior.to_dict()
-    texts = [str(p) for p in seen if not hasattr(p, "frames")]
+    texts = [str(p) for p in seen if isinstance(p, GaitSearchProgress)]
     assert texts[0].startswith("gait search round 1/1") and texts[-1].startswith("gait search validation")
+
+
+def test_reach_velocities_of_the_linear_patterns():
+    prior = GaitPrior(1.5, {"x+": _pattern(speed=0.3), "y-": _pattern(speed=0.1), "yaw+": _pattern(speed=2.0)})
+    assert prior.reach_xy() == [[0.3, 0.0], [0.0, -0.1]]

@@ -8,7 +8,6 @@ import logging
 import numpy as np
 import trimesh
 
-
 from t2r.config import GeometryConfig
 from t2r.util.meshops import simplify
 

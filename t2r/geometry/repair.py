@@ -14,7 +14,6 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 import trimesh
 
-
 from t2r.config import GeometryConfig
 from t2r.errors import InputError
 from t2r.geometry import manifold_ops as mo

@@ -252,14 +252,14 @@ def bench_learn(
        env-only frames/s of the same env (same N, threads), measured in the same process.
 
     ``sim``/``ppo`` default to the ``quick`` preset's sections; ``frames`` overrides
-    ``ppo.total_frames``; ``checkpoint_dir`` keeps ``policy.pt``/``checkpoint.pt``. Returns a JSON-ready dict: ``baselines``, ``trained`` (the full
+    ``ppo.total_frames``; ``checkpoint_dir`` keeps ``policy.pt``/``checkpoint.pt``. Returns a JSON-ready dict: ``baselines``, ``trained`` (the evaluation of the
+    returned policy — the kept one with ``ppo.keep_best`` — : the full
     :func:`~t2r.rl.evaluate.locomotion_eval` block when ``grid_eval``, else the forward test),
     ``curve``, ``throughput``, ``goals`` (pass/fail), ``first_5m`` (frames and wall-clock seconds
     at which the curve first reached 5 m, or None) and the configs.
     """
     from t2r.config import SimConfig, load_config
     from t2r.rl.evaluate import locomotion_eval
-    from t2r.sim.gait_prior import DIRECTIONS
     from t2r.sim.batched import BatchedLocomotionEnv
 
     if sim is None or ppo is None:
@@ -303,16 +303,12 @@ def bench_learn(
     eval_s = [0.0]
     eval_times: list[tuple[int, float]] = []  # (frames, s) of each evaluation
 
-    reach = [] if prior is None else [
-        [p.speed * DIRECTIONS[d][0], p.speed * DIRECTIONS[d][1]] for d, p in prior.patterns.items()
-        if not d.startswith("yaw")
-    ]
+    reach = [] if prior is None else prior.reach_xy()
 
     def eval_fn(actor, frames_done):
         t0 = time.perf_counter()
         if grid_eval:  # forward test + command grid (the validation score of ppo.keep_best)
             m = locomotion_eval(make_env, actor, speed_limit=limit, vx=vx, seconds=seconds, reach_xy=reach)
-            m.pop("grid", None)
         else:
             m = forward_test(make_env, actor, speed_limit=limit, vx=vx, seconds=seconds)
         dt = time.perf_counter() - t0
@@ -336,9 +332,8 @@ def bench_learn(
     e2e = res.frames / train_s if train_s > 0 else float("nan")
     env_fps = max(env_fps_before, env_fps_after)
     # the returned policy's evaluation (with ppo.keep_best the best evaluated one, else the final)
-    trained = dict(res.best_eval or res.evals[-1])
-    if grid_eval:  # full block incl. the per-command grid rows
-        trained = locomotion_eval(make_env, res.actor, speed_limit=limit, vx=vx, seconds=seconds, reach_xy=reach)
+    bookkeeping = ("frames", "wall_s", "eval_wall_s")
+    trained = {k: v for k, v in (res.best_eval or res.evals[-1]).items() if k not in bookkeeping}
     # wall-clock of the curve counts from the start of the prior search (the robot's whole budget)
     curve = [
         {

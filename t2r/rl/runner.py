@@ -3,7 +3,7 @@
 Outputs in ``out_dir`` (atomic: built in a temporary sibling, renamed on success):
 ``policy.pt`` (actor state dict with the observation normaliser; ``torch.load(weights_only=True)``),
 ``checkpoint.pt`` (resumable), ``metrics.json`` (learning curve + evaluation), ``reward_curve.png``,
-``config.json`` (the full resolved config).
+``config.json`` (the full resolved config) and, with ``sim.gait_prior.enabled``, ``gait_prior.json``.
 """
 
 from __future__ import annotations
@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import math
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
@@ -89,7 +90,7 @@ def train_robot(
 
     def eval_fn(actor, frames):
         return locomotion_eval(lambda n: make_env(n, seed=10_000), actor, speed_limit=sim.velocity,
-                               seconds=sim.episode_s)
+                               seconds=sim.episode_s, reach_xy=prior.reach_xy() if prior else None)
 
     return _train_and_write(lambda: make_env(sim.n_envs), cfg, out_dir, eval_fn, progress,
                             extra, robot_keys=True, files=files, policy_extra=policy_extra, t0=t0)
@@ -109,11 +110,14 @@ def gait_prior_for(urdf: str | Path, sim, progress: Callable | None = None):
     return prior
 
 
+@dataclass(frozen=True)
 class GaitSearchProgress:
     """Progress of the gait-prior search (rendered by the CLI like training progress)."""
 
-    def __init__(self, round_: int, rounds: int, best_speed: dict[str, float], wall_s: float) -> None:
-        self.round, self.rounds, self.best_speed, self.wall_s = round_, rounds, best_speed, wall_s
+    round: int  # 1-based; rounds + 1 is the validation replay
+    rounds: int
+    best_speed: dict[str, float]
+    wall_s: float
 
     def __str__(self) -> str:
         speeds = " ".join(f"{k} {v:.2f}" for k, v in self.best_speed.items())

@@ -89,6 +89,11 @@ class GaitPrior:
     def n_joints(self) -> int:
         return next(iter(self.patterns.values())).amp.size if self.patterns else 0
 
+    def reach_xy(self) -> list[list[float]]:
+        """Velocities (vx, vy) m/s the linear patterns were measured to reach (for the grid's error floor)."""
+        return [[p.speed * DIRECTIONS[d][0], p.speed * DIRECTIONS[d][1]]
+                for d, p in self.patterns.items() if DIRECTIONS[d][2] == 0.0]
+
     def weights(self, commands: np.ndarray) -> np.ndarray:
         """Blend weights (N, D) in [0, 1] for commands (N, 3), D = len(patterns) in dict order.
 

@@ -20,7 +20,6 @@ import trimesh
 from skimage.measure import marching_cubes
 
 from t2r.errors import PipelineError
-
 from t2r.util.meshops import simplify
 
 FAR = 1.0
@@ -272,8 +271,7 @@ def decimate(mesh: trimesh.Trimesh, target_faces: int) -> tuple[trimesh.Trimesh,
     """
     if len(mesh.faces) <= target_faces:
         return mesh, False
-    out = simplify(mesh, target_faces)
-    out = trimesh.Trimesh(vertices=out.vertices, faces=out.faces, process=True)
+    out = simplify(mesh, target_faces)  # a processed Trimesh
     if not out.is_watertight or len(out.faces) == 0:
         return mesh, False
     labels = trimesh.graph.connected_component_labels(out.face_adjacency, node_count=len(out.faces))
