@@ -269,6 +269,10 @@ class GaitPriorConfig(Section):
         2.0, ge=0, description="L: metres of sideways error per radian of heading drift (≈ speed × test length / 2: "
         "0.2 m/s over 20 s → 2 m), so a slowly turning gait scores as the drift it causes"
     )
+    observe_weights: bool = Field(
+        False, description="append the prior's blend weights (which tested gait plays, how strongly) to the "
+        "observation, so the residual can condition on the gait mode (PMTG feeds its generator's state too)"
+    )
     full_at: float = Field(0.5, gt=0, le=1, description="a pattern plays in full from this fraction of its speed up")
     blend: Literal["sum", "dominant"] = Field(
         "sum", description="sum: linear gaits share one amplitude, turning adds on top; dominant: only the "
@@ -427,6 +431,10 @@ class PPOConfig(Section):
     keep_best: str | None = Field(
         None, description="eval metric to maximise (e.g. grid_mean_return): evaluate at frame 0 too and keep the "
         "best-scoring evaluated policy as the result (early stopping on a validation set of commands)"
+    )
+    critic_lr: float | None = Field(
+        None, gt=0, description="fixed lr of the critic in its own optimizer group; None = the actor's (adaptive) "
+        "lr, as rsl_rl"
     )
     critic_warmup_iters: int = Field(
         0, ge=0, description="first iterations train the critic only (actor frozen): keeps a gait prior intact "

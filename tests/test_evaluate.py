@@ -201,3 +201,24 @@ def test_learning_curve_plot_marks_the_kept_policy(tmp_path):
     assert a.shape == b.shape and np.abs(a - b).mean() > 0.5  # the star and the second axis are drawn
     red = (b[..., 0] > 180) & (b[..., 1] < 80) & (b[..., 2] < 80)
     assert red.sum() > 30 and not ((a[..., 0] > 180) & (a[..., 1] < 80) & (a[..., 2] < 80)).any()
+
+
+@pytest.mark.testdata
+def test_locomotion_eval_validation_return_weighs_every_episode(peer_frog_urdf):
+    """val_mean_return = the mean return over all validation episodes: 4 forward tests + the grid's."""
+    torch = pytest.importorskip("torch")
+    from t2r.config import SimConfig
+    from t2r.rl.networks import make_actor_critic
+    from t2r.sim.batched import BatchedLocomotionEnv
+
+    torch.manual_seed(0)
+    cfg = SimConfig(self_collision=False)
+    probe = BatchedLocomotionEnv(peer_frog_urdf, cfg, 1, seed=0)
+    ac = make_actor_critic(probe.observation_spec["observation"].shape[-1], probe.action_spec, hidden=[16])
+    probe.close()
+    grid = np.array([[0.2, 0.0, 0.0], [0.0, 0.0, 0.5]])
+    m = ev.locomotion_eval(lambda n: BatchedLocomotionEnv(peer_frog_urdf, cfg, n, seed=3), ac.actor,
+                           speed_limit=5.4, seconds=1.0, grid=grid)
+    assert len(m["grid"]) == 2
+    assert m["val_mean_return"] == pytest.approx((4 * m["mean_return"] + 2 * m["grid_mean_return"]) / 6)
+    assert m["mean_return"] != m["grid_mean_return"]

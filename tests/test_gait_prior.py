@@ -165,3 +165,33 @@ def test_train_with_prior_writes_it_and_stores_it_in_the_policy(peer_frog_urdf, 
 def test_reach_velocities_of_the_linear_patterns():
     prior = GaitPrior(1.5, {"x+": _pattern(speed=0.3), "y-": _pattern(speed=0.1), "yaw+": _pattern(speed=2.0)})
     assert prior.reach_xy() == [[0.3, 0.0], [0.0, -0.1]]
+
+
+@pytest.mark.testdata
+def test_observed_blend_weights_in_both_envs(peer_frog_urdf):
+    """sim.gait_prior.observe_weights: the prior's blend weights close the observation, equal in the
+    batched env and in the dm-control task."""
+    from t2r.sim.batched import BatchedLocomotionEnv
+    from t2r.sim.task import make_dm_env
+
+    prior = GaitPrior(1.5, {"x+": _pattern(amp=0.2, speed=0.2), "yaw+": _pattern(amp=0.2, speed=1.0)}, full_at=0.5)
+    plain = SimConfig(gait_clock_hz=1.5, self_collision=False)
+    cfg = plain.model_copy(update={"gait_prior": plain.gait_prior.model_copy(update={"observe_weights": True})})
+    base = BatchedLocomotionEnv(peer_frog_urdf, plain, 2, seed=0, gait_prior=prior)
+    env = BatchedLocomotionEnv(peer_frog_urdf, cfg, 2, seed=0, gait_prior=prior)
+    assert env.core.obs_dim == base.core.obs_dim + 2
+    cmd = np.array([[0.05, 0.0, 0.0], [0.0, 0.0, 0.25]])
+    obs = env.set_commands(cmd).numpy()
+    np.testing.assert_allclose(obs[:, -2:], prior.weights(cmd), atol=1e-6)  # [[0.5, 0], [0, 0.5]]
+    np.testing.assert_allclose(obs[:, :-2], base.set_commands(cmd).numpy(), atol=1e-6)
+    td = env.reset()
+    td.set("observation", env.set_commands(cmd))
+    td.set("action", torch.zeros(2, env.model.nu))
+    nxt = env.step(td)["next", "observation"].numpy()
+    np.testing.assert_allclose(nxt[:, -2:], prior.weights(cmd), atol=1e-6)
+    # without a prior the flag adds nothing
+    assert BatchedLocomotionEnv(peer_frog_urdf, cfg, 1, seed=0).core.obs_dim == base.core.obs_dim
+    dm = make_dm_env(peer_frog_urdf, cfg, seed=0, gait_prior=prior)
+    assert dm.reset().observation["observation"].shape == (env.core.obs_dim,)
+    for e in (base, env):
+        e.close()

@@ -296,3 +296,30 @@ def test_keep_best_survives_resume(tmp_path):
     assert full.best_eval["frames"] == resumed.best_eval["frames"] == 320
     pf, pr = _params(full), _params(resumed)
     assert all(torch.equal(pf[k], pr[k]) for k in pf)
+
+
+def test_critic_lr_is_a_fixed_group_of_its_own(tmp_path):
+    """ppo.critic_lr: the KL rule adapts the actor's lr only; the critic keeps its own, also across resume."""
+    from t2r.rl.checkpoint import load_checkpoint
+    from t2r.rl.ppo import make_optimizer, set_actor_lr
+
+    cfg = PPOConfig(total_frames=16 * 20 * 3, critic_lr=2e-3, **TINY)
+    ac = make_actor_critic(4, PointMassEnv(2).action_spec, hidden=[32, 32])
+    loss = make_loss(ac, cfg)
+    opt = make_optimizer(loss, cfg)
+    groups = {g["name"]: g for g in opt.param_groups}
+    n_critic = sum(1 for n, _ in loss.named_parameters() if n.startswith("critic"))
+    assert len(groups["critic"]["params"]) == n_critic and len(groups["actor"]["params"]) > 0
+    set_actor_lr(opt, 1e-5)
+    assert groups["actor"]["lr"] == 1e-5 and groups["critic"]["lr"] == 2e-3
+    # shared (rsl_rl) by default: one group that follows the adapted lr
+    shared = make_optimizer(loss, cfg.model_copy(update={"critic_lr": None}))
+    assert len(shared.param_groups) == 1
+
+    res = train(PointMassEnv(16), cfg, seed=2, checkpoint_dir=tmp_path)
+    saved = {g["name"]: g["lr"] for g in load_checkpoint(tmp_path)["optimizer"]["param_groups"]}
+    assert res.lr != cfg.lr and saved == {"actor": res.lr, "critic": 2e-3}
+    # a different critic lr changes the training (the critic does follow its own rate)
+    other = train(PointMassEnv(16), cfg.model_copy(update={"critic_lr": 1e-4}), seed=2)
+    ca, cb = (r.critic.state_dict() for r in (res, other))
+    assert not all(torch.equal(ca[k], cb[k]) for k in ca)

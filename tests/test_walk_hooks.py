@@ -196,3 +196,9 @@ def test_bench_learn_reports_baselines_curve_and_throughput(peer_frog_urdf):
     assert t["end_to_end_frames_per_s"] > 0 and t["env_only_frames_per_s"] > 0 and t["ratio"] > 0
     assert set(r["goals"]) >= {"forward_distance_m", "no_falls", "contact_fraction"}
     assert r["first_5m"] is None or r["first_5m"]["frames"] in (64, 128)
+    # ppo.seed drives the bench (training and the random baseline), like `t2r train`
+    other = bench_learn(peer_frog_urdf, sim, ppo.model_copy(update={"seed": 1}), eval_every=64, seconds=0.4,
+                        env_only_steps=6, grid_eval=False)
+    assert other["ppo"]["seed"] == 1
+    assert other["baselines"]["random"] != r["baselines"]["random"]
+    assert [c["distance_m"] for c in other["curve"]] != [c["distance_m"] for c in r["curve"]]

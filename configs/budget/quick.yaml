@@ -7,9 +7,11 @@ geometry:
 # t2r.rl.bench.bench_learn and the README). The soft servo (kp 3.8 + back-EMF) filters 50 Hz
 # white exploration noise away and, at the noise PPO needs, breaks any coordinated gait; so
 # training starts from a searched open-loop gait prior (one tested gait per direction, played
-# by the command) and PPO learns a small residual with little noise, a KL-limited step size,
-# and a critic warm-up. The tracking terms compare the command with the stride-averaged
-# velocity; the best policy on the command grid (validation) is kept.
+# by the command) and PPO learns a small residual: little noise, a KL-limited actor step, a
+# critic warmed up first and then trained at its own fixed lr, and the prior's blend weights in
+# the observation (which gait plays). The tracking terms compare the command with the
+# stride-averaged velocity; the best policy on the validation episodes (forward test + command
+# grid) is kept.
 sim:
   n_envs: 128
   nthreads: 1
@@ -23,19 +25,21 @@ sim:
   gait_prior:
     enabled: true
     blend: dominant         # each command plays one tested gait (superposed gaits fall)
+    observe_weights: true   # without it one residual serves every gait and PPO breaks the forward one
   rewards:
     lin_vel_progress: 1.0
 ppo:
   hidden: [128, 128]
   total_frames: 2000000
-  steps_per_env: 24
+  steps_per_env: 48         # 6 k-sample batches: half the updates of 24 steps, each less noisy
   epochs: 4
-  minibatches: 2            # 1536-sample minibatches: the learner costs < the physics
+  minibatches: 2            # 3 k-sample minibatches: the learner costs < the physics
   lr: 0.001
   lr_schedule: adaptive     # KL target 0.008: keeps the residual from random-walking off the gait
-  init_log_std: -2.0        # residual noise 0.07 rad; 0.18 rad already stops the prior gait
+  critic_lr: 0.001          # the KL rule takes the actor's lr to ~3e-5; the critic keeps learning
+  init_log_std: -3.0        # TanhNormal on ±2.4: action std 0.12, joint noise 0.06 rad (0.16 rad stops the gait)
   critic_warmup_iters: 10
-  keep_best: grid_mean_return
+  keep_best: val_mean_return
   threads: 1
   eval_every_frames: 200000
 evolution:

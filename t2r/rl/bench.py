@@ -234,7 +234,7 @@ def bench_learn(
     ppo: PPOConfig | None = None,
     *,
     frames: int | None = None,
-    seed: int = 0,
+    seed: int | None = None,
     eval_every: int = 200_000,
     vx: float = 0.3,
     seconds: float = 20.0,
@@ -252,7 +252,7 @@ def bench_learn(
        env-only frames/s of the same env (same N, threads), measured in the same process.
 
     ``sim``/``ppo`` default to the ``quick`` preset's sections; ``frames`` overrides
-    ``ppo.total_frames``; ``checkpoint_dir`` keeps ``policy.pt``/``checkpoint.pt``. Returns a JSON-ready dict: ``baselines``, ``trained`` (the evaluation of the
+    ``ppo.total_frames`` and ``seed`` ``ppo.seed`` (training, baselines and envs); ``checkpoint_dir`` keeps ``policy.pt``/``checkpoint.pt``. Returns a JSON-ready dict: ``baselines``, ``trained`` (the evaluation of the
     returned policy — the kept one with ``ppo.keep_best`` — : the full
     :func:`~t2r.rl.evaluate.locomotion_eval` block when ``grid_eval``, else the forward test),
     ``curve``, ``throughput``, ``goals`` (pass/fail), ``first_5m`` (frames and wall-clock seconds
@@ -270,6 +270,7 @@ def bench_learn(
         raise InputError(f"bench_learn(): sim must be a SimConfig, got {type(sim).__name__}")
     if frames is not None:
         ppo = ppo.model_copy(update={"total_frames": int(frames)})
+    seed = ppo.seed if seed is None else int(seed)
     if not grid_eval and ppo.keep_best not in (None, *FORWARD_KEYS):  # no grid metrics without the grid
         ppo = ppo.model_copy(update={"keep_best": None})
     robot_urdf = Path(robot_urdf)
@@ -344,7 +345,7 @@ def bench_learn(
             "lateral_m": e["lateral_m"],
             "falls": e["falls"],
             "gait_hz": e["gait_hz"],
-            **{k: e[k] for k in ("vel_error_mps", "grid_mean_return") if k in e},
+            **{k: e[k] for k in ("mean_return", "vel_error_mps", "grid_mean_return", "val_mean_return") if k in e},
         }
         for e in res.evals
     ]

@@ -446,7 +446,9 @@ def locomotion_eval(
     :func:`reach_error_floor` of the grid against the convex hull of the mean velocities the
     policy reached on it (and the velocities ``reach_xy``, e.g. the gait prior's speeds): the
     part of the error that is a speed limit rather than poor tracking. ``grid`` lists the
-    commands with their mean velocity and error.
+    commands with their mean velocity and error. ``val_mean_return`` is the mean return over all
+    validation episodes (forward test and grid), a ``ppo.keep_best`` score that also sees heading
+    hold, which the fixed-yaw-rate grid does not.
     """
     env = make_env(4)
     steps = int(round(seconds / env.core.control_dt))
@@ -471,6 +473,9 @@ def locomotion_eval(
     out["vel_error_mps"] = g["vel_error_mps"]
     out["grid_vel_tracking"] = g["vel_tracking"]
     out["grid_mean_return"] = g["mean_return"]  # the training objective over the grid (a validation score)
+    # every validation episode counts once: the heading-mode forward test and the fixed-command grid
+    n_fwd, n_grid = len(rows), len(grid_trajs)
+    out["val_mean_return"] = (n_fwd * out["mean_return"] + n_grid * g["mean_return"]) / (n_fwd + n_grid)
     out["grid_falls"] = g["falls"]
     # what no policy staying inside the velocities this one reached could beat (plus extra known speeds)
     reached = np.array([c["mean_vel_xy"] for c in g["per_command"]] + [list(v) for v in (reach_xy or [])])

@@ -187,6 +187,29 @@ def make_loss(ac: ActorCritic, cfg: PPOConfig) -> ClipPPOLoss:
     )
 
 
+def make_optimizer(loss_module: ClipPPOLoss, cfg: PPOConfig) -> torch.optim.Adam:
+    """Adam over actor and critic; the critic in a group of its own at ``cfg.critic_lr`` when set.
+
+    rsl_rl steps both with the one KL-adapted lr. With a small action noise the KL rule drives that
+    lr to ~1e-5 and the critic stops learning, so advantages rest on a stale value function; a
+    fixed critic lr keeps the baseline current while the actor's step stays KL-limited.
+    """
+    actor, critic = [], []
+    for name, param in loss_module.named_parameters():
+        (critic if name.startswith("critic") else actor).append(param)
+    if cfg.critic_lr is None:
+        return torch.optim.Adam(actor + critic, lr=cfg.lr)
+    return torch.optim.Adam([{"params": actor, "lr": cfg.lr, "name": "actor"},
+                             {"params": critic, "lr": cfg.critic_lr, "name": "critic"}])
+
+
+def set_actor_lr(optimizer: torch.optim.Optimizer, lr: float) -> None:
+    """Set the (adaptive) lr of every group but a separate critic group."""
+    for group in optimizer.param_groups:
+        if group.get("name") != "critic":
+            group["lr"] = lr
+
+
 def adapt_lr(lr: float, kl: float, cfg: PPOConfig) -> float:
     """rsl_rl's KL rule: ÷1.5 when kl > 2·target, ×1.5 when kl < target/2, clipped to [lr_min, lr_max]."""
     if cfg.lr_schedule != "adaptive" or not math.isfinite(kl):
@@ -275,7 +298,7 @@ def _train(
     ac.critic.to(device)
     advantage = make_advantage(ac.critic, cfg)
     loss_module = make_loss(ac, cfg)
-    optimizer = torch.optim.Adam(loss_module.parameters(), lr=cfg.lr)
+    optimizer = make_optimizer(loss_module, cfg)
 
     n_envs = max(1, env.batch_size.numel())
     frames_per_batch = n_envs * cfg.steps_per_env
@@ -299,8 +322,7 @@ def _train(
         running = ckpt["running_return"].clone()
         if ckpt.get("env_snapshot") is not None and hasattr(env, "restore_on_reset"):
             env.restore_on_reset(ckpt["env_snapshot"])
-    for group in optimizer.param_groups:
-        group["lr"] = st["lr"]
+    set_actor_lr(optimizer, st["lr"])
     remaining = cfg.total_frames - st["frames"]
     if stop_after_frames is not None:
         remaining = min(remaining, stop_after_frames - st["frames"])
@@ -396,8 +418,7 @@ def _train(
                     kl_last = _policy_kl(ac, batch) if analytic else float(losses["kl_approx"])
                     kls.append(kl_last)
                     st["lr"] = adapt_lr(st["lr"], kl_last, cfg)
-                    for group in optimizer.param_groups:
-                        group["lr"] = st["lr"]
+                    set_actor_lr(optimizer, st["lr"])
                 optimizer.step()
 
         # ---- 4. observation statistics (after the update, so the epochs saw one fixed normaliser)

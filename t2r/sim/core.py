@@ -81,7 +81,7 @@ class LocomotionCore:
         self.commands = CommandState(n, self.ranges)
         self.weights = cfg.rewards.model_dump()
         j, f = index.n_joints, len(index.foot_sensor)
-        self.obs_dim = policy_obs_dim(j, cfg)
+        self.obs_dim = policy_obs_dim(j, cfg, len(gait_prior.patterns) if gait_prior is not None else 0)
         self.clock_hz = float(cfg.gait_clock_hz)
         if gait_prior is not None:
             if gait_prior.n_joints != index.n_joints:
@@ -145,16 +145,20 @@ class LocomotionCore:
         state = BaseState.from_qpos_qvel(qpos, qvel, self.index)
         cmd, last = self.commands.cmd[sel], self.last_actions[sel]
         obs = compute_observation(state, cmd, last, self.index.default_joint_pos, self.cfg)
-        return self._with_clock(obs, self.episode_step[sel])
+        return self._with_extras(obs, self.episode_step[sel], cmd)
 
     def gait_phase(self, steps: np.ndarray) -> np.ndarray:
         """Gait-clock phase (cycles) after ``steps`` control steps of an episode."""
         return self.clock_hz * self.control_dt * np.asarray(steps, dtype=np.float64)
 
-    def _with_clock(self, obs: np.ndarray, steps: np.ndarray) -> np.ndarray:
-        if self.clock_hz <= 0:
-            return obs
-        return np.concatenate([obs, clock_features(self.gait_phase(steps))], axis=1)
+    def _with_extras(self, obs: np.ndarray, steps: np.ndarray, cmd: np.ndarray) -> np.ndarray:
+        """Append the gait clock and (``gait_prior.observe_weights``) the prior's blend weights."""
+        parts = [obs]
+        if self.clock_hz > 0:
+            parts.append(clock_features(self.gait_phase(steps)))
+        if self.gait_prior is not None and self.cfg.gait_prior.observe_weights:
+            parts.append(self.gait_prior.weights(cmd))
+        return np.concatenate(parts, axis=1) if len(parts) > 1 else obs
 
     # ------------------------------------------------------------------ step
     def controls(self, actions: np.ndarray) -> np.ndarray:
@@ -235,5 +239,5 @@ class LocomotionCore:
         self.last_actions = self.actions.copy()
         self.last_joint_vel = state.joint_vel.copy()
         obs = compute_observation(state, self.commands.cmd, self.last_actions, idx.default_joint_pos, cfg)
-        obs = self._with_clock(obs, self.episode_step)
+        obs = self._with_extras(obs, self.episode_step, self.commands.cmd)
         return StepResult(obs, reward, terms, power, terminated, truncated)
