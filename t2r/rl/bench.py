@@ -252,9 +252,11 @@ def bench_learn(
        env-only frames/s of the same env (same N, threads), measured in the same process.
 
     ``sim``/``ppo`` default to the ``quick`` preset's sections; ``frames`` overrides
-    ``ppo.total_frames`` and ``seed`` ``ppo.seed`` (training, baselines and envs); ``checkpoint_dir`` keeps ``policy.pt``/``checkpoint.pt``. Returns a JSON-ready dict: ``baselines``, ``trained`` (the evaluation of the
-    returned policy — the kept one with ``ppo.keep_best`` — : the full
-    :func:`~t2r.rl.evaluate.locomotion_eval` block when ``grid_eval``, else the forward test),
+    ``ppo.total_frames`` and ``seed`` ``ppo.seed`` (training, baselines and envs);
+    ``checkpoint_dir`` keeps ``policy.pt``/``checkpoint.pt``. Returns a JSON-ready dict:
+    ``baselines``, ``trained`` (the evaluation of the returned policy, the kept one with
+    ``ppo.keep_best``: the full :func:`~t2r.rl.evaluate.locomotion_eval` block when
+    ``grid_eval``, else the forward test),
     ``curve``, ``throughput``, ``goals`` (pass/fail), ``first_5m`` (frames and wall-clock seconds
     at which the curve first reached 5 m, or None) and the configs.
     """
