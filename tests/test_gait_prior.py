@@ -149,7 +149,7 @@ def test_train_with_prior_writes_it_and_stores_it_in_the_policy(peer_frog_urdf, 
         "sim.gait_clock_hz=1.5", "sim.gait_prior.enabled=true", "sim.gait_prior.population=4",
         "sim.gait_prior.rounds=1", "sim.gait_prior.episode_s=0.5", "sim.gait_prior.warmup_s=0.1",
         "sim.gait_prior.validate_s=0.5", "sim.gait_prior.validate_top=2", "ppo.total_frames=512",
-        "sim.n_envs=8", "ppo.critic_warmup_iters=1", "sim.episode_s=2.0",
+        "sim.n_envs=8", "ppo.critic_warmup_iters=1", "sim.episode_s=2.0", "sim.gait_prior.observe_weights=true",
     ])
     seen = []
     summary = train_robot(peer_frog_urdf, cfg, tmp_path / "out", progress=seen.append)
@@ -157,7 +157,9 @@ def test_train_with_prior_writes_it_and_stores_it_in_the_policy(peer_frog_urdf, 
     prior = GaitPrior.load(out / "gait_prior.json")
     assert set(prior.patterns) == {"x+", "x-", "y+", "y-", "yaw+", "yaw-"}
     assert summary["gait_prior"]["speeds"] == {k: round(p.speed, 4) for k, p in prior.patterns.items()}
-    assert load_policy(out / "policy.pt")["meta"]["gait_prior"] == prior.to_dict()
+    meta = load_policy(out / "policy.pt")["meta"]
+    assert meta["gait_prior"] == prior.to_dict() and meta["observe_weights"] is True
+    assert meta["obs_dim"] == 36 + 2 + 6  # base observation + gait clock + the six blend weights
     texts = [str(p) for p in seen if isinstance(p, GaitSearchProgress)]
     assert texts[0].startswith("gait search round 1/1") and texts[-1].startswith("gait search validation")
 

@@ -83,7 +83,8 @@ def train_robot(
         extra["gait_prior"] = {"wall_s": round(time.perf_counter() - t0, 2),
                                "speeds": {k: round(p.speed, 4) for k, p in prior.patterns.items()}}
         files["gait_prior.json"] = prior.save
-        policy_extra = {"gait_prior": prior.to_dict()}
+        # what the policy's actions and last observation columns mean (rebuild the env the same way)
+        policy_extra = {"gait_prior": prior.to_dict(), "observe_weights": bool(sim.gait_prior.observe_weights)}
 
     def make_env(n: int, seed: int | None = None) -> BatchedLocomotionEnv:
         return BatchedLocomotionEnv(urdf, sim, n, seed=cfg.ppo.seed if seed is None else seed, gait_prior=prior)
