@@ -197,3 +197,22 @@ def test_observed_blend_weights_in_both_envs(peer_frog_urdf):
     assert dm.reset().observation["observation"].shape == (env.core.obs_dim,)
     for e in (base, env):
         e.close()
+
+
+@pytest.mark.testdata
+def test_bench_policy_file_carries_the_prior(peer_frog_urdf, tmp_path):
+    """bench_learn's policy.pt carries the same prior meta as `t2r train`'s (one helper writes both)."""
+    from t2r.rl.bench import bench_learn
+    from t2r.rl.checkpoint import load_policy
+
+    cfg = load_config(["smoke"], None, [
+        "sim.gait_clock_hz=1.5", "sim.gait_prior.enabled=true", "sim.gait_prior.population=4",
+        "sim.gait_prior.rounds=1", "sim.gait_prior.episode_s=0.5", "sim.gait_prior.warmup_s=0.1",
+        "sim.gait_prior.validate_s=0.5", "sim.gait_prior.validate_top=2", "sim.gait_prior.observe_weights=true",
+        "sim.n_envs=8", "ppo.steps_per_env=8", "ppo.total_frames=128",
+    ])
+    r = bench_learn(peer_frog_urdf, cfg.sim, cfg.ppo, eval_every=64, seconds=0.4, env_only_steps=6,
+                    grid_eval=False, checkpoint_dir=tmp_path)
+    meta = load_policy(tmp_path / "policy.pt")["meta"]
+    assert meta["observe_weights"] is True and set(meta["gait_prior"]["patterns"]) == set(r["gait_prior"]["speeds"])
+    assert meta["obs_dim"] == 36 + 2 + 6

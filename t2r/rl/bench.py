@@ -279,7 +279,7 @@ def bench_learn(
     if not robot_urdf.is_file():
         raise InputError(f"{robot_urdf}: robot URDF not found; pass a URDF path (e.g. the peer frog)")
 
-    from t2r.rl.runner import gait_prior_for
+    from t2r.rl.runner import gait_prior_for, prior_policy_meta
 
     t_start = time.perf_counter()
     prior = gait_prior_for(robot_urdf, sim, progress)  # None unless sim.gait_prior.enabled
@@ -322,7 +322,8 @@ def bench_learn(
         return m
 
     res = train(
-        env, ppo, seed=seed, eval_fn=eval_fn, eval_every=eval_every, progress=progress, checkpoint_dir=checkpoint_dir
+        env, ppo, seed=seed, eval_fn=eval_fn, eval_every=eval_every, progress=progress, checkpoint_dir=checkpoint_dir,
+        policy_extra=prior_policy_meta(prior, sim),
     )
     env.close()  # the collector has shut it down; measure env-only again on a fresh one
     after = BatchedLocomotionEnv(robot_urdf, sim, sim.n_envs, seed=seed, gait_prior=prior)

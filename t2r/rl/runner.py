@@ -78,13 +78,10 @@ def train_robot(
     prior = gait_prior_for(urdf, sim, progress)
     extra: dict[str, Any] = {"robot": str(urdf)}
     files: dict[str, Callable[[Path], Any]] = {}
-    policy_extra = None
     if prior is not None:
         extra["gait_prior"] = {"wall_s": round(time.perf_counter() - t0, 2),
                                "speeds": {k: round(p.speed, 4) for k, p in prior.patterns.items()}}
         files["gait_prior.json"] = prior.save
-        # what the policy's actions and last observation columns mean (rebuild the env the same way)
-        policy_extra = {"gait_prior": prior.to_dict(), "observe_weights": bool(sim.gait_prior.observe_weights)}
 
     def make_env(n: int, seed: int | None = None) -> BatchedLocomotionEnv:
         return BatchedLocomotionEnv(urdf, sim, n, seed=cfg.ppo.seed if seed is None else seed, gait_prior=prior)
@@ -94,7 +91,7 @@ def train_robot(
                                seconds=sim.episode_s, reach_xy=prior.reach_xy() if prior else None)
 
     return _train_and_write(lambda: make_env(sim.n_envs), cfg, out_dir, eval_fn, progress,
-                            extra, robot_keys=True, files=files, policy_extra=policy_extra, t0=t0)
+                            extra, robot_keys=True, files=files, policy_extra=prior_policy_meta(prior, sim), t0=t0)
 
 
 def gait_prior_for(urdf: str | Path, sim, progress: Callable | None = None):
@@ -109,6 +106,14 @@ def gait_prior_for(urdf: str | Path, sim, progress: Callable | None = None):
 
     prior, _ = search_gait_prior(urdf, sim, progress=report)
     return prior
+
+
+def prior_policy_meta(prior, sim) -> dict[str, Any] | None:
+    """Entries for ``policy.pt`` meta: what the policy's actions and last observation columns mean
+    (the gait prior and whether its blend weights are observed), so the env can be rebuilt the same way."""
+    if prior is None:
+        return None
+    return {"gait_prior": prior.to_dict(), "observe_weights": bool(sim.gait_prior.observe_weights)}
 
 
 @dataclass(frozen=True)

@@ -81,7 +81,7 @@ class LocomotionCore:
         self.commands = CommandState(n, self.ranges)
         self.weights = cfg.rewards.model_dump()
         j, f = index.n_joints, len(index.foot_sensor)
-        self.obs_dim = policy_obs_dim(j, cfg, len(gait_prior.patterns) if gait_prior is not None else 0)
+        self.obs_dim = policy_obs_dim(j, cfg, gait_prior)
         self.clock_hz = float(cfg.gait_clock_hz)
         if gait_prior is not None:
             if gait_prior.n_joints != index.n_joints:

@@ -126,10 +126,11 @@ def clock_features(phase: np.ndarray) -> np.ndarray:
     return np.stack([np.sin(ang), np.cos(ang)], axis=1)
 
 
-def policy_obs_dim(n_joints: int, cfg: SimConfig, n_prior_patterns: int = 0) -> int:
+def policy_obs_dim(n_joints: int, cfg: SimConfig, gait_prior=None) -> int:
     """Observation length including the optional gait clock (``cfg.gait_clock_hz > 0`` adds 2) and,
-    with ``cfg.gait_prior.observe_weights``, the blend weights of a gait prior's ``n_prior_patterns``."""
-    extra = n_prior_patterns if cfg.gait_prior.observe_weights else 0
+    with ``cfg.gait_prior.observe_weights``, one blend weight per pattern of ``gait_prior`` (a
+    :class:`~t2r.sim.gait_prior.GaitPrior` or None)."""
+    extra = len(gait_prior.patterns) if gait_prior is not None and cfg.gait_prior.observe_weights else 0
     return obs_dim(n_joints) + (2 if cfg.gait_clock_hz > 0 else 0) + extra
 
 

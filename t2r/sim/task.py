@@ -48,8 +48,7 @@ class LocomotionTask(composer.Task):
         self.core: LocomotionCore | None = None
         self.last: StepResult | None = None
         n_joints = len(scene.robot.joints)
-        n_patterns = len(gait_prior.patterns) if gait_prior is not None else 0
-        self._obs = np.zeros(policy_obs_dim(n_joints, self.cfg, n_patterns))
+        self._obs = np.zeros(policy_obs_dim(n_joints, self.cfg, gait_prior))
         self._ramp = np.zeros((self.cfg.decimation, len(scene.robot.actuators)))
         self._substep = 0
         self.set_timesteps(control_timestep=self.cfg.dt * self.cfg.decimation, physics_timestep=self.cfg.dt)
