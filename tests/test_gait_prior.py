@@ -14,6 +14,14 @@ from t2r.sim.gait_prior import GaitPattern, GaitPrior
 from t2r.sim.gait_search import direction_scores, search_gait_prior
 
 
+#: a seconds-long gait search (4 candidates, 1 round) with the blend weights observed
+TINY_SEARCH = [
+    "sim.gait_clock_hz=1.5", "sim.gait_prior.enabled=true", "sim.gait_prior.population=4",
+    "sim.gait_prior.rounds=1", "sim.gait_prior.episode_s=0.5", "sim.gait_prior.warmup_s=0.1",
+    "sim.gait_prior.validate_s=0.5", "sim.gait_prior.validate_top=2", "sim.gait_prior.observe_weights=true",
+]
+
+
 def _pattern(nu=8, amp=0.4, phase=0.25, bias=0.1, speed=0.2):
     return GaitPattern(np.full(nu, amp), np.full(nu, phase), np.full(nu, bias), speed)
 
@@ -145,12 +153,8 @@ def test_train_with_prior_writes_it_and_stores_it_in_the_policy(peer_frog_urdf, 
     from t2r.rl.checkpoint import load_policy
     from t2r.rl.runner import GaitSearchProgress, train_robot
 
-    cfg = load_config(["smoke"], None, [
-        "sim.gait_clock_hz=1.5", "sim.gait_prior.enabled=true", "sim.gait_prior.population=4",
-        "sim.gait_prior.rounds=1", "sim.gait_prior.episode_s=0.5", "sim.gait_prior.warmup_s=0.1",
-        "sim.gait_prior.validate_s=0.5", "sim.gait_prior.validate_top=2", "ppo.total_frames=512",
-        "sim.n_envs=8", "ppo.critic_warmup_iters=1", "sim.episode_s=2.0", "sim.gait_prior.observe_weights=true",
-    ])
+    cfg = load_config(["smoke"], None, [*TINY_SEARCH, "ppo.total_frames=512", "sim.n_envs=8",
+                                        "ppo.critic_warmup_iters=1", "sim.episode_s=2.0"])
     seen = []
     summary = train_robot(peer_frog_urdf, cfg, tmp_path / "out", progress=seen.append)
     out = tmp_path / "out"
@@ -205,12 +209,7 @@ def test_bench_policy_file_carries_the_prior(peer_frog_urdf, tmp_path):
     from t2r.rl.bench import bench_learn
     from t2r.rl.checkpoint import load_policy
 
-    cfg = load_config(["smoke"], None, [
-        "sim.gait_clock_hz=1.5", "sim.gait_prior.enabled=true", "sim.gait_prior.population=4",
-        "sim.gait_prior.rounds=1", "sim.gait_prior.episode_s=0.5", "sim.gait_prior.warmup_s=0.1",
-        "sim.gait_prior.validate_s=0.5", "sim.gait_prior.validate_top=2", "sim.gait_prior.observe_weights=true",
-        "sim.n_envs=8", "ppo.steps_per_env=8", "ppo.total_frames=128",
-    ])
+    cfg = load_config(["smoke"], None, [*TINY_SEARCH, "sim.n_envs=8", "ppo.steps_per_env=8", "ppo.total_frames=128"])
     r = bench_learn(peer_frog_urdf, cfg.sim, cfg.ppo, eval_every=64, seconds=0.4, env_only_steps=6,
                     grid_eval=False, checkpoint_dir=tmp_path)
     meta = load_policy(tmp_path / "policy.pt")["meta"]
