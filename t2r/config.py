@@ -278,6 +278,14 @@ class GaitPriorConfig(Section):
         "sum", description="sum: linear gaits share one amplitude, turning adds on top; dominant: only the "
         "best-matching tested gait plays"
     )
+    mirror: list[Literal["x+", "x-", "y+", "y-", "yaw+", "yaw-"]] = Field(
+        default_factory=lambda: ["x+", "x-"], description="directions that also search mirror-symmetric gaits (right "
+        "legs play the left legs' motion mirrored, at once or half a cycle later: no crab, no turn); the better "
+        "of the free and the symmetric winner is kept"
+    )
+    steer_max: float = Field(0.0, ge=0, lt=1, description="walking gaits steer at the commanded yaw rate by "
+                             "scaling left/right amplitudes 1 ± u, |u| ≤ this (gain measured by the search; 0: off)")
+    mirror_tol: float = Field(0.15, gt=0, le=1, description="a joint's mirror partner lies within this × robot size")
     validate_top: int = Field(4, ge=1, description="best candidates per direction replayed for validation")
     validate_s: float = Field(6.0, gt=0, description="validation episode length (several envs per candidate), s")
     seed: int = 0

@@ -81,6 +81,25 @@ def test_prior_validation_and_roundtrip(tmp_path):
         GaitPrior.load(tmp_path / "missing.json")
 
 
+def test_steering_scales_left_and_right_amplitudes(tmp_path):
+    side = np.array([1.0, -1.0, 0.0])
+    walk = GaitPattern(np.full(3, 0.4), np.zeros(3), np.zeros(3), 0.2, steer_gain=-0.5, yaw_bias=0.1)
+    prior = GaitPrior(1.5, {"x+": walk, "yaw+": _pattern(nu=3, speed=2.0)}, blend="dominant", side=side,
+                      steer_max=0.3)
+    ph = np.array([0.25, 0.25, 0.25])  # sin = 1: offsets = amplitudes
+    cmd = np.array([[0.3, 0.0, 0.1], [0.3, 0.0, 0.0], [0.3, 0.0, 1.0]])
+    # u = clip((yaw* − 0.1) / −0.5, ±0.3): 0, +0.2 (trims the pattern's own turning), −0.3 (clipped)
+    np.testing.assert_allclose(prior.offsets(ph, cmd), 0.4 * np.array([[1, 1, 1], [1.2, 0.8, 1], [0.7, 1.3, 1]]))
+    back = GaitPrior.load(prior.save(tmp_path / "p.json"))
+    np.testing.assert_allclose(back.offsets(ph, cmd), prior.offsets(ph, cmd))
+    assert back.patterns["x+"].yaw_bias == 0.1 and back.steer_max == 0.3
+    # without a side vector or a gain the pattern plays unchanged
+    plain = GaitPrior(1.5, {"x+": walk}, steer_max=0.3)
+    np.testing.assert_allclose(plain.offsets(ph, cmd), 0.4)
+    with pytest.raises(InputError, match="side"):
+        GaitPrior(1.5, {"x+": walk}, side=np.ones(5))
+
+
 def test_config_requires_a_clock():
     with pytest.raises(InputError, match="gait_clock_hz"):
         load_config([], None, ["sim.gait_prior.enabled=true"])
@@ -142,7 +161,12 @@ def test_search_finds_a_forward_gait(peer_frog_urdf):
     # validated score is the pattern's (mean) speed
     assert prior.patterns["x+"].speed > 0.02 and prior.patterns["x-"].speed > 0.02
     assert rounds[-1].best_score["x+"] == pytest.approx(prior.patterns["x+"].speed)
-    assert prior.meta["env_steps"] == 3 * 64 * 100
+    # x+ and x- each have a free and a mirror-symmetric population (the frog has a mirror map)
+    assert prior.meta["env_steps"] == 3 * 128 * 100
+    mirror = prior.meta["mirror"]
+    assert mirror["map"]["pair"] == [4, 5, 6, 7, 0, 1, 2, 3] and set(mirror["validation_score"]) == {"x+", "x-"}
+    for d in ("x+", "x-"):  # the kept pattern is the better of the two validations
+        assert rounds[-1].best_score[d] == pytest.approx(max(mirror["validation_score"][d].values()), abs=1e-4)
     # the pattern respects the bounds
     p = prior.patterns["x+"]
     assert (p.amp >= 0).all() and (p.amp <= 1.0).all() and (np.abs(p.bias) <= 0.5).all()

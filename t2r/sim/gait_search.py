@@ -10,18 +10,27 @@ seconds and is scored on what it did after ``warmup_s``:
 - yaw direction: ``±yaw rate·l − drift_weight·|speed|`` with l half the robot's size;
 - a candidate whose base touches the ground scores −10.
 
+Each direction of ``mirror`` (default ``x+``, ``x-``) gets a second population of
+mirror-symmetric candidates (:mod:`t2r.sim.symmetry`: the right legs play the left legs'
+motion mirrored, at once or half a cycle later, and mutation keeps the lag). Such a gait cannot
+crab or turn on average and has half the free parameters; the free and the symmetric winner
+compete on the validation, so the robot's own physics picks (a robot whose build is not quite
+symmetric may walk better asymmetrically). A robot without a left/right joint mirror map
+skips the symmetric populations (the reason is in ``meta["mirror"]``).
+
 Round 0 samples uniformly; each later round keeps the elite fraction (re-evaluated, so a
 lucky episode does not survive on luck) and fills the rest with Gaussian mutations of
 elites whose step size shrinks by ``0.7`` per round — the elite-mutation flavour of the
 cross-entropy method. A last validation round replays the ``validate_top`` best candidates of
 each direction in several envs each (other reset noise) for ``validate_s``; the best mean
 score wins and its mean speed becomes the pattern's speed (patterns that fell get speed 0 and
-are never played). Cost: ``len(directions) × population × (rounds × episode_s + validate_s) /
-control_dt`` env steps (default 6 × 96 × (5 × 3 + 6) / 0.02 ≈ 0.60 M, ≈ 75 s on one core).
+are never played). Cost: ``populations × population × (rounds × episode_s + validate_s) /
+control_dt`` env steps (default (6 + 2) × 96 × (5 × 3 + 6) / 0.02 ≈ 0.81 M, ≈ 95 s on one core).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -32,6 +41,7 @@ import torch
 
 from t2r.config import SimConfig
 from t2r.sim.gait_prior import DIRECTIONS, GaitPattern, GaitPrior
+from t2r.sim.symmetry import MirrorMap, find_mirror_map, joint_anchors_axes, symmetrize_patterns
 
 #: step sizes of the round-1 mutations: (amplitude, bias) as fractions of their bounds, phase in cycles
 _MUTATION = (0.12, 0.12, 0.06)
@@ -111,6 +121,56 @@ def _play(env, amp: np.ndarray, phase: np.ndarray, bias: np.ndarray, sim: SimCon
     return vel_sum * dt, dyaw, fell
 
 
+def _robot_mirror_map(env, tol: float) -> tuple[MirrorMap | None, str]:
+    """The batched env's joint mirror map (or None and why not)."""
+    idx = env.index
+    anchors, axes = joint_anchors_axes(env.model, idx.joint_qpos, idx.base_qpos, idx.default_joint_pos)
+    return find_mirror_map(anchors, axes, idx.size_m, tol)
+
+
+def _joint_sides(env) -> np.ndarray:
+    """+1 for joints left of the robot's midplane (y > mean joint y), −1 right, 0 on it."""
+    idx = env.index
+    anchors, _ = joint_anchors_axes(env.model, idx.joint_qpos, idx.base_qpos, idx.default_joint_pos)
+    dy = anchors[:, 1] - anchors[:, 1].mean()
+    return np.where(np.abs(dy) > 0.02 * idx.size_m, np.sign(dy), 0.0)
+
+
+def _calibrate_steering(env, patterns: dict[str, GaitPattern], side: np.ndarray, sim: SimConfig, u: float,
+                        seconds: float, k_pop: int) -> dict[str, GaitPattern]:
+    """Measure each walking pattern's yaw rate per unit of left/right amplitude differential.
+
+    Half of a direction's ``k_pop`` envs play it with left amplitudes × (1 + u) and right
+    × (1 − u), half with the opposite; ``steer_gain`` = the yaw-rate difference / 2u and
+    ``yaw_bias`` = their mean, the pattern's own turning (both 0 when the pattern fell, is too
+    slow to play, or barely steers: < 0.05 rad/s per unit).
+    """
+    n, nu = env.n, env.model.nu
+    amp, phase, bias = np.zeros((n, nu)), np.zeros((n, nu)), np.zeros((n, nu))
+    rows: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    walking = [d for d, p in patterns.items() if DIRECTIONS[d][2] == 0.0 and p.speed >= 0.02 and side.any()]
+    for k, name in enumerate(walking[: n // k_pop]):
+        pat, half = patterns[name], k_pop // 2
+        plus, minus = k * k_pop + np.arange(half), k * k_pop + half + np.arange(half)
+        for r, sgn in ((plus, 1.0), (minus, -1.0)):
+            amp[r], phase[r], bias[r] = pat.amp * (1.0 + sgn * u * side), pat.phase, pat.bias
+        rows[name] = (plus, minus)
+    if not rows:
+        return patterns
+    dt = env.core.control_dt
+    steps = max(2, int(round(seconds / dt)))
+    warm = min(steps - 1, int(round(sim.gait_prior.warmup_s / dt)))
+    _, dyaw, fell = _play(env, amp, phase, bias, sim, steps, warm)
+    rate = dyaw / ((steps - warm) * dt)
+    out = dict(patterns)
+    for name, (plus, minus) in rows.items():
+        gain = 0.0 if fell[plus].any() or fell[minus].any() else (rate[plus].mean() - rate[minus].mean()) / (2 * u)
+        if abs(gain) >= 0.05:
+            out[name] = dataclasses.replace(patterns[name], steer_gain=float(gain),
+                                            yaw_bias=float(0.5 * (rate[plus].mean() + rate[minus].mean())))
+    return out
+
+
 def search_gait_prior(
     robot_urdf: str | Path,
     sim: SimConfig,
@@ -124,18 +184,42 @@ def search_gait_prior(
     dirs = list(dict.fromkeys(gp.directions))
     if sim.gait_clock_hz <= 0:
         raise ValueError("gait search needs sim.gait_clock_hz > 0")
+    mirror_map, mirror_note = None, "not asked"
+    if set(gp.mirror) & set(dirs):
+        probe = BatchedLocomotionEnv(robot_urdf, sim, 1, seed=gp.seed, nthreads=1)
+        mirror_map, mirror_note = _robot_mirror_map(probe, gp.mirror_tol)
+        probe.close()
+    # one slot of k_pop candidates per direction, and a second, mirror-symmetric one per mirrored direction
+    slots = [(d, False) for d in dirs] + [(d, True) for d in dirs if mirror_map is not None and d in gp.mirror]
     k_pop = gp.population
-    n = k_pop * len(dirs)
+    n = k_pop * len(slots)
     env = BatchedLocomotionEnv(robot_urdf, sim, n, seed=gp.seed, nthreads=sim.nthreads)
     nu = env.model.nu
     lever_yaw = 0.5 * env.index.size_m  # a yaw direction's turning rate as a speed
     lever_lin = gp.drift_lever_m  # a linear direction's heading drift as sideways error
     dt = env.core.control_dt
-    rng = np.random.default_rng(gp.seed)
+    # the symmetric populations draw from a stream of their own: the free ones search as without them
+    rng, rng_sym = np.random.default_rng(gp.seed), np.random.default_rng([gp.seed, 1])
+    slot_rng = [rng_sym if sym else rng for _, sym in slots]
+    n_free = k_pop * len(dirs)
 
-    amp = rng.uniform(0.0, gp.amp_max, (n, nu))
-    phase = rng.uniform(0.0, 1.0, (n, nu))
-    bias = rng.uniform(-gp.bias_max, gp.bias_max, (n, nu))
+    def draw(shape_tail: tuple, lo: float, hi: float) -> np.ndarray:
+        return np.concatenate([rng.uniform(lo, hi, (n_free, *shape_tail)),
+                               rng_sym.uniform(lo, hi, (n - n_free, *shape_tail))])
+
+    amp, phase, bias = draw((nu,), 0.0, gp.amp_max), draw((nu,), 0.0, 1.0), draw((nu,), -gp.bias_max, gp.bias_max)
+    # symmetric slots: the right legs follow the left ones at a lag of 0 or ½ cycle (kept by mutation)
+    sym_rows = np.repeat([sym for _, sym in slots], k_pop).astype(bool)
+    lag = np.where(sym_rows, rng_sym.choice([0.0, 0.5], n), 0.0)
+
+    def symmetrize(rows: np.ndarray) -> None:
+        rows = rows[sym_rows[rows]]
+        if rows.size:
+            a, p, b = amp[rows], phase[rows], bias[rows]
+            symmetrize_patterns(a, p, b, lag[rows], mirror_map)
+            amp[rows], phase[rows], bias[rows] = a, p, b
+
+    symmetrize(np.arange(n))
     history: list[SearchRound] = []
     t0 = time.perf_counter()
     n_elite = max(2, int(round(gp.elite_frac * k_pop)))
@@ -149,13 +233,21 @@ def search_gait_prior(
         disp, dyaw, fell = _play(env, amp, phase, bias, sim, steps, warm)
         env_steps += n * steps
         score, speed = np.empty(n), np.empty(n)
-        for k, name in enumerate(dirs):
+        for k, (name, _) in enumerate(slots):
             sl = slice(k * k_pop, (k + 1) * k_pop)
             lever = lever_yaw if DIRECTIONS[name][2] else lever_lin
             score[sl], speed[sl] = direction_scores(name, disp[sl], dyaw[sl], (steps - warm) * dt, lever,
                                                     gp.drift_weight)
         score[fell] = _FELL
         return score, speed
+
+    def best_per_direction(score: np.ndarray) -> dict[str, int]:
+        best: dict[str, int] = {}
+        for k, (name, _) in enumerate(slots):
+            i = int(k * k_pop + np.argmax(score[k * k_pop : (k + 1) * k_pop]))
+            if name not in best or score[i] > score[best[name]]:
+                best[name] = i
+        return best
 
     def record(rnd: int, score: np.ndarray, speed: np.ndarray, best: dict[str, int]) -> None:
         history.append(SearchRound(rnd, {d: float(score[i]) for d, i in best.items()},
@@ -166,57 +258,75 @@ def search_gait_prior(
 
     for rnd in range(gp.rounds):
         score, speed = play(gp.episode_s)
-        record(rnd, score, speed, {name: int(k * k_pop + np.argmax(score[k * k_pop : (k + 1) * k_pop]))
-                                   for k, name in enumerate(dirs)})
+        record(rnd, score, speed, best_per_direction(score))
         if rnd == gp.rounds - 1:
             break
         # next round: elites kept, the rest mutated from random elites
         step = _SHRINK**rnd
-        for k in range(len(dirs)):
-            base = k * k_pop
+        for k in range(len(slots)):
+            base, r = k * k_pop, slot_rng[k]
             elite = base + np.argsort(-score[base : base + k_pop])[:n_elite]
-            parents = elite[rng.integers(0, n_elite, k_pop - n_elite)]
+            parents = elite[r.integers(0, n_elite, k_pop - n_elite)]
             kids = slice(base + n_elite, base + k_pop)
             m = k_pop - n_elite
-            new_amp = amp[parents] + rng.normal(0, _MUTATION[0] * gp.amp_max * step, (m, nu))
-            new_bias = bias[parents] + rng.normal(0, _MUTATION[1] * max(gp.bias_max, 1e-9) * step, (m, nu))
-            new_phase = phase[parents] + rng.normal(0, _MUTATION[2] * step, (m, nu))
+            new_amp = amp[parents] + r.normal(0, _MUTATION[0] * gp.amp_max * step, (m, nu))
+            new_bias = bias[parents] + r.normal(0, _MUTATION[1] * max(gp.bias_max, 1e-9) * step, (m, nu))
+            new_phase = phase[parents] + r.normal(0, _MUTATION[2] * step, (m, nu))
             head = slice(base, base + n_elite)
+            new_lag = lag[parents]
             amp[head], bias[head], phase[head] = amp[elite].copy(), bias[elite].copy(), phase[elite].copy()
+            lag[head] = lag[elite]
             amp[kids] = np.clip(new_amp, 0.0, gp.amp_max)
             bias[kids] = np.clip(new_bias, -gp.bias_max, gp.bias_max)
             phase[kids] = np.mod(new_phase, 1.0)
+            lag[kids] = new_lag
+            symmetrize(np.arange(base + n_elite, base + k_pop))
 
     # validation: the top candidates of each direction, each replayed by several envs (other reset
     # noise) for validate_s; the best mean score wins and its mean speed is the pattern's speed
     n_val = max(1, min(gp.validate_top, k_pop))
     reps = k_pop // n_val
     owner = np.empty(n, dtype=np.int64)
-    for k in range(len(dirs)):
+    for k in range(len(slots)):
         base = k * k_pop
         top = base + np.argsort(-score[base : base + k_pop])[:n_val]
         rows = base + np.arange(k_pop)
         owner[rows] = np.concatenate([np.repeat(top, reps), np.full(k_pop - n_val * reps, top[0])])
-    amp, phase, bias = amp[owner].copy(), phase[owner].copy(), bias[owner].copy()
+    amp, phase, bias, lag = amp[owner].copy(), phase[owner].copy(), bias[owner].copy(), lag[owner].copy()
     score, speed = play(gp.validate_s)
     patterns = {}
-    best_rows = {}
-    for k, name in enumerate(dirs):
+    best_rows: dict[str, int] = {}
+    best_mean: dict[str, float] = {}
+    slot_scores: dict[str, dict[str, float]] = {}
+    for k, (name, _) in enumerate(slots):  # a mirrored direction's two slots compete on their validation
         rows = np.arange(k * k_pop, (k + 1) * k_pop)
         cands = np.unique(owner[rows])
         means = [(score[rows[owner[rows] == c]].mean(), c) for c in cands]
-        _, winner = max(means)
+        mean, winner = max(means)
+        slot_scores.setdefault(name, {})["symmetric" if slots[k][1] else "free"] = round(float(mean), 4)
+        if name in best_mean and mean <= best_mean[name]:
+            continue
         sel = rows[owner[rows] == winner]
         i = int(sel[0])
-        best_rows[name] = i
+        best_rows[name], best_mean[name] = i, float(mean)
         fell_any = (score[sel] <= _FELL).any()
         v = float(speed[sel].mean()) if not fell_any else 0.0
         patterns[name] = GaitPattern(amp[i].copy(), phase[i].copy(), bias[i].copy(), v)
-    history.append(SearchRound(gp.rounds, {d: float(score[owner == owner[i]].mean()) for d, i in best_rows.items()},
+    patterns = {d: patterns[d] for d in dirs}
+    side = _joint_sides(env)
+    if gp.steer_max > 0:
+        patterns = _calibrate_steering(env, patterns, side, sim, gp.steer_max, gp.validate_s, k_pop)
+        env_steps += n * max(2, int(round(gp.validate_s / dt)))
+    history.append(SearchRound(gp.rounds, dict(best_mean),
                                {d: patterns[d].speed for d in dirs}, env_steps, time.perf_counter() - t0))
     if progress is not None:
         progress(history[-1])
     env.close()
+    mirrored = [d for d in dirs if sym_rows[best_rows[d]]]
     meta = {"robot": str(robot_urdf), "env_steps": int(env_steps),
-            "wall_s": round(time.perf_counter() - t0, 2), "config": gp.model_dump(mode="json")}
-    return GaitPrior(float(sim.gait_clock_hz), patterns, full_at=gp.full_at, blend=gp.blend, meta=meta), history
+            "wall_s": round(time.perf_counter() - t0, 2), "config": gp.model_dump(mode="json"),
+            "mirror": {"symmetric": mirrored, "lag_cycles": {d: float(lag[best_rows[d]]) for d in mirrored},
+                       "validation_score": {d: v for d, v in slot_scores.items() if len(v) > 1},
+                       "map": mirror_map.to_dict() if mirror_map is not None else None, "note": mirror_note}}
+    return GaitPrior(float(sim.gait_clock_hz), patterns, full_at=gp.full_at, blend=gp.blend, meta=meta,
+                     side=side, steer_max=gp.steer_max), history
