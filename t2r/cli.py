@@ -121,8 +121,16 @@ def execute(common: Common, body: Callable[[Config], dict[str, Any]], extra_over
 
 
 def quiet_libraries(debug: bool) -> None:
-    """Library loggers to WARNING (httpx would print signed download URLs at INFO)."""
+    """Library loggers to WARNING (httpx would print signed download URLs at INFO).
+
+    torchrl sets its logger up when first imported, at INFO on stdout (which would corrupt
+    ``--json`` output): its environment switches send it to stderr at WARNING.
+    """
     import logging
+    import os
+
+    os.environ.setdefault("TORCHRL_CONSOLE_STREAM", "stderr")
+    os.environ.setdefault("RL_LOGGING_LEVEL", "DEBUG" if debug else "WARNING")
 
     for name in ("httpx", "httpcore", "torchrl", "prefect", "mlflow", "sentence_transformers", "transformers"):
         logging.getLogger(name).setLevel(logging.DEBUG if debug and name not in ("httpx", "httpcore") else logging.WARNING)

@@ -16,8 +16,10 @@ TINY_PPO = ["--set", "ppo.total_frames=1024", "--set", "sim.n_envs=8", "--set", 
 
 
 def last_json(proc) -> dict:
+    """The summary of a ``--json`` run: stdout must be that one JSON document and nothing else
+    (library log lines belong on stderr; torchrl writes INFO lines to stdout unless told not to)."""
     assert proc.returncode == 0, proc.stderr[-2000:]
-    return json.loads(proc.stdout.strip().splitlines()[-1])
+    return json.loads(proc.stdout)
 
 
 @pytest.fixture(scope="module")

@@ -12,6 +12,7 @@ from t2r.config import SimConfig, load_config
 from t2r.errors import InputError
 from t2r.sim.gait_prior import GaitPattern, GaitPrior
 from t2r.sim.gait_search import direction_scores, search_gait_prior
+from t2r.sim.symmetry import MirrorMap
 
 
 #: a seconds-long gait search (4 candidates, 1 round) with the blend weights observed
@@ -167,9 +168,39 @@ def test_search_finds_a_forward_gait(peer_frog_urdf):
     assert mirror["map"]["pair"] == [4, 5, 6, 7, 0, 1, 2, 3] and set(mirror["validation_score"]) == {"x+", "x-"}
     for d in ("x+", "x-"):  # the kept pattern is the better of the two validations
         assert rounds[-1].best_score[d] == pytest.approx(max(mirror["validation_score"][d].values()), abs=1e-4)
+    mm = MirrorMap(np.array(mirror["map"]["pair"]), np.array(mirror["map"]["sign"]), 0.0)
+    for d, lag in mirror["lag_cycles"].items():  # a symmetric winner is its own mirror image, lagged
+        pat = prior.patterns[d]
+        ph = np.linspace(0.0, 1.0, 5)
+        np.testing.assert_allclose(mm.mirror(pat.offsets(ph)), pat.offsets(ph + lag), atol=1e-9)
+    assert set(mirror["symmetric"]) == set(mirror["lag_cycles"])
+    assert prior.steer_max == 0.0 and all(p.steer_gain == 0.0 for p in prior.patterns.values())
     # the pattern respects the bounds
     p = prior.patterns["x+"]
     assert (p.amp >= 0).all() and (p.amp <= 1.0).all() and (np.abs(p.bias) <= 0.5).all()
+
+
+@pytest.mark.testdata
+def test_search_measures_the_steering_gain(peer_frog_urdf):
+    from t2r.sim.batched import BatchedLocomotionEnv
+    from t2r.sim.gait_search import _calibrate_steering, _joint_sides
+
+    cfg = load_config(["smoke"], None, [*TINY_SEARCH, "sim.gait_prior.directions=[x+]", "sim.gait_prior.mirror=[]",
+                                        "sim.gait_prior.steer_max=0.3"]).sim
+    prior, _ = search_gait_prior(peer_frog_urdf, cfg)
+    # the frog's joints: joint_k_0/1 on the left (y > 0), joint_k_2/3 on the right
+    np.testing.assert_array_equal(prior.side, [1, 1, 1, 1, -1, -1, -1, -1])
+    assert prior.steer_max == 0.3
+    # calibration: 4 envs play a walking pattern steered left, 4 steered right, for 1 s
+    env = BatchedLocomotionEnv(peer_frog_urdf, cfg, 8, seed=0)
+    side = _joint_sides(env)
+    walk = GaitPattern(np.full(8, 0.4), np.tile([0.0, 0.25], 4), np.zeros(8), speed=0.1)
+    still = GaitPattern(np.full(8, 0.4), np.zeros(8), np.zeros(8), speed=0.0)  # too slow to steer
+    out, played = _calibrate_steering(env, {"x+": walk, "x-": still}, side, cfg, 0.3, 1.0, 4)
+    assert played == 8 * 50 and out["x-"] == still
+    steered = out["x+"]
+    assert np.array_equal(steered.amp, walk.amp) and steered.speed == walk.speed
+    assert steered.steer_gain == 0.0 or (abs(steered.steer_gain) >= 0.05 and np.isfinite(steered.yaw_bias))
 
 
 @pytest.mark.testdata

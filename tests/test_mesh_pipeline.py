@@ -57,7 +57,7 @@ def test_cli_mesh_json_summary(tmp_path):
     out = tmp_path / "frog"
     proc = t2r("mesh", "frog", "--out", str(out), "-p", "smoke", "--json")
     assert proc.returncode == 0, proc.stderr
-    summary = json.loads(proc.stdout.strip().splitlines()[-1])
+    summary = json.loads(proc.stdout)
     assert summary["candidates"] and all({"path", "passed", "reasons"} <= set(c) for c in summary["candidates"])
     assert any(c["passed"] for c in summary["candidates"])
     assert (out / "report.json").exists() and (out / "contact_sheet.png").exists()
@@ -67,7 +67,7 @@ def test_cli_file_provider_on_real_meshy_mesh(tmp_path, meshy_stls):
     out = tmp_path / "bug"
     proc = t2r("mesh", "--provider", "file", "--input", str(meshy_stls[0]), "--out", str(out), "--json")
     assert proc.returncode == 0, proc.stderr
-    summary = json.loads(proc.stdout.strip().splitlines()[-1])
+    summary = json.loads(proc.stdout)
     assert [c["passed"] for c in summary["candidates"]] == [True]
     report = json.loads((out / "report.json").read_text())
     assert report["candidates"][0]["metadata"]["format"] in ("stl", ".stl", "STL")

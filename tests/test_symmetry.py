@@ -73,7 +73,7 @@ def test_peer_frog_mirror_map(peer_frog_urdf):
     assert np.allclose(np.linalg.norm(axes, axis=1), 1.0)
     mm, why = find_mirror_map(anchors, axes, idx.size_m)
     assert isinstance(mm, MirrorMap) and why == ""
-    # joint_k_0/1 (right legs, y < 0) pair with joint_k_2/3; the hip and knee signs differ
+    # joint_k_0/1 (left legs, y > 0) pair with joint_k_2/3; the hip and knee signs differ
     # because the URDF's knee axes point opposite ways on the two sides
     names = idx.joint_names
     assert [names[j] for j in mm.pair] == ["joint_1_2", "joint_2_2", "joint_1_3", "joint_2_3",

@@ -137,13 +137,13 @@ def _joint_sides(env) -> np.ndarray:
 
 
 def _calibrate_steering(env, patterns: dict[str, GaitPattern], side: np.ndarray, sim: SimConfig, u: float,
-                        seconds: float, k_pop: int) -> dict[str, GaitPattern]:
+                        seconds: float, k_pop: int) -> tuple[dict[str, GaitPattern], int]:
     """Measure each walking pattern's yaw rate per unit of left/right amplitude differential.
 
     Half of a direction's ``k_pop`` envs play it with left amplitudes × (1 + u) and right
     × (1 − u), half with the opposite; ``steer_gain`` = the yaw-rate difference / 2u and
     ``yaw_bias`` = their mean, the pattern's own turning (both 0 when the pattern fell, is too
-    slow to play, or barely steers: < 0.05 rad/s per unit).
+    slow to play, or barely steers: < 0.05 rad/s per unit). Returns (patterns, env steps played).
     """
     n, nu = env.n, env.model.nu
     amp, phase, bias = np.zeros((n, nu)), np.zeros((n, nu)), np.zeros((n, nu))
@@ -156,7 +156,7 @@ def _calibrate_steering(env, patterns: dict[str, GaitPattern], side: np.ndarray,
             amp[r], phase[r], bias[r] = pat.amp * (1.0 + sgn * u * side), pat.phase, pat.bias
         rows[name] = (plus, minus)
     if not rows:
-        return patterns
+        return patterns, 0
     dt = env.core.control_dt
     steps = max(2, int(round(seconds / dt)))
     warm = min(steps - 1, int(round(sim.gait_prior.warmup_s / dt)))
@@ -168,7 +168,7 @@ def _calibrate_steering(env, patterns: dict[str, GaitPattern], side: np.ndarray,
         if abs(gain) >= 0.05:
             out[name] = dataclasses.replace(patterns[name], steer_gain=float(gain),
                                             yaw_bias=float(0.5 * (rate[plus].mean() + rate[minus].mean())))
-    return out
+    return out, n * steps
 
 
 def search_gait_prior(
@@ -315,8 +315,8 @@ def search_gait_prior(
     patterns = {d: patterns[d] for d in dirs}
     side = _joint_sides(env)
     if gp.steer_max > 0:
-        patterns = _calibrate_steering(env, patterns, side, sim, gp.steer_max, gp.validate_s, k_pop)
-        env_steps += n * max(2, int(round(gp.validate_s / dt)))
+        patterns, played = _calibrate_steering(env, patterns, side, sim, gp.steer_max, gp.validate_s, k_pop)
+        env_steps += played
     history.append(SearchRound(gp.rounds, dict(best_mean),
                                {d: patterns[d].speed for d in dirs}, env_steps, time.perf_counter() - t0))
     if progress is not None:
