@@ -80,3 +80,19 @@ def test_peer_frog_mirror_map(peer_frog_urdf):
                                            "joint_1_0", "joint_2_0", "joint_1_1", "joint_2_1"]
     # the peer frog's legs are not quite symmetric: hips up to 2 cm off their mirror images
     assert 0.005 < mm.max_mismatch_m < 0.03
+
+
+def test_our_own_robots_have_a_mirror_map(tmp_path):
+    """A robot from our mesh → URDF pipeline is built left/right symmetric: every joint has a partner."""
+    from t2r.config import GeometryConfig, SimConfig
+    from t2r.geometry import creatures
+    from t2r.geometry.pipeline import build_robot
+    from t2r.sim.batched import BatchedLocomotionEnv
+    from t2r.sim.gait_search import _joint_sides, _robot_mirror_map
+
+    report = build_robot(creatures.sprawled(), GeometryConfig(), tmp_path / "robot", variants=0, source="sprawled")
+    env = BatchedLocomotionEnv(report["urdf"], SimConfig(), 1)
+    mm, why = _robot_mirror_map(env, 0.15)
+    assert why == "" and mm.max_mismatch_m < 0.005
+    side = _joint_sides(env)
+    assert np.all(side != 0) and np.all(side[mm.pair] == -side)  # partners sit on opposite sides
