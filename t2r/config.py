@@ -433,6 +433,10 @@ class PPOConfig(Section):
     lmbda: float = Field(0.95, ge=0, le=1)
     clip_epsilon: float = Field(0.2, gt=0)
     entropy_coeff: float = Field(0.001, ge=0)
+    residual_l2: float = Field(
+        0.0, ge=0, description="actor loss + this × mean(pre-tanh action mean²): pulls a residual policy back "
+        "to its gait prior (KL-regularised RL toward a zero-residual prior); 0 = plain PPO"
+    )
     critic_coeff: float = Field(2.0, ge=0)
     kl_target: float = Field(0.008, gt=0)
     max_grad_norm: float = Field(1.0, gt=0)

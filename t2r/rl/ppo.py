@@ -410,6 +410,8 @@ def _train(
                 total = losses["loss_critic"]
                 if actor_on:  # during the critic warm-up the actor (and its std) gets no gradient
                     total = total + losses["loss_objective"] + losses.get("loss_entropy", 0.0)
+                    if cfg.residual_l2 > 0:
+                        total = total + cfg.residual_l2 * residual_penalty(ac, batch)
                 optimizer.zero_grad(set_to_none=True)
                 total.backward()
                 torch.nn.utils.clip_grad_norm_(loss_module.parameters(), cfg.max_grad_norm)
@@ -507,6 +509,17 @@ def _plain(obj: Any) -> Any:
     if isinstance(obj, np.generic):
         return obj.item()
     return obj
+
+
+def residual_penalty(ac: ActorCritic, batch: TensorDictBase) -> torch.Tensor:
+    """Mean squared pre-tanh action mean of the current actor on a minibatch (with gradient).
+
+    The gradient of ``KL(π ‖ N(0, σ))`` in the mean: a pull toward the zero residual, i.e. toward
+    the gait prior, that only a consistent advantage can outweigh (the PPO gradient of a noisy
+    advantage random-walks the mean away from a good prior).
+    """
+    body = ac.actor.module[0]  # TensorDictModule: observation -> loc, scale
+    return body(batch.select(OBS_KEY).clone(False))["loc"].pow(2).mean()
 
 
 def _policy_kl(ac: ActorCritic, batch: TensorDictBase) -> float:
