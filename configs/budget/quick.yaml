@@ -34,9 +34,9 @@ ppo:
   steps_per_env: 48         # 6 k-sample batches: half the updates of 24 steps, each less noisy
   epochs: 4
   minibatches: 2            # 3 k-sample minibatches: the learner costs < the physics
-  lr: 0.001
-  lr_schedule: adaptive     # KL target 0.008: keeps the residual from random-walking off the gait
-  critic_lr: 0.001          # the KL rule takes the actor's lr to ~3e-5; the critic keeps learning
+  lr: 1.0e-5                # the actor's; started at 1e-3, the KL rule's first iteration jumps off the gait
+  lr_schedule: fixed        # (adaptive from 1e-3: validation 18.6 -> 17.9 at 200 k frames; fixed 1e-5: 18.9)
+  critic_lr: 0.001          # the critic's own fixed lr
   init_log_std: -3.0        # TanhNormal on ±2.4: action std 0.12, joint noise 0.06 rad (0.16 rad stops the gait)
   critic_warmup_iters: 10
   keep_best: val_mean_return
