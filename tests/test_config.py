@@ -93,6 +93,6 @@ def test_parse_override_types():
 
 def test_flatten_roundtrip_keys():
     flat = config_to_flat(load_config(["quick"]))
-    assert flat["ppo.lr"] == 1e-3
+    assert flat["ppo.lr"] == 1e-5 and flat["ppo.lr_schedule"] == "fixed"
     assert flat["text2mesh.procedural.resolution"] == 96
     assert all(not isinstance(v, dict) for v in flat.values())

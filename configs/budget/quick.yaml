@@ -7,7 +7,7 @@ geometry:
 # t2r.rl.bench.bench_learn and the README). The soft servo (kp 3.8 + back-EMF) filters 50 Hz
 # white exploration noise away and, at the noise PPO needs, breaks any coordinated gait; so
 # training starts from a searched open-loop gait prior (one tested gait per direction, played
-# by the command) and PPO learns a small residual: little noise, a KL-limited actor step, a
+# by the command) and PPO learns a small residual: little noise, a small fixed actor step, a
 # critic warmed up first and then trained at its own fixed lr, and the prior's blend weights in
 # the observation (which gait plays). The tracking terms compare the command with the
 # stride-averaged velocity; the best policy on the validation episodes (forward test + command
