@@ -16,7 +16,9 @@ env adds the prior to the policy's joint targets (``target = default + prior + s
 and PPO learns the residual: balance, speed tracking, the rest of steering. A walking
 pattern with a measured ``steer_gain`` also turns at the command's yaw rate by playing its
 left legs' amplitudes ``1 + u`` and its right legs' ``1 − u`` times (:meth:`GaitPrior.steering`);
-with the heading-mode commands this holds a heading, which an open-loop gait alone cannot. This is the
+with the heading-mode commands it is meant to hold a heading, which an open-loop gait alone
+cannot (opt-in, ``sim.gait_prior.steer_max``: measured, it helped the procedural frog and
+destabilised the peer frog, see the README). This is the
 trajectory-generator idea of PMTG (Iscen et al. 2018) and of Lee et al. 2020 — the policy
 starts from a gait the servo can play instead of exploring one out of 50 Hz white noise,
 which the soft servo filters away. Patterns come from :mod:`t2r.sim.gait_search`.
