@@ -283,9 +283,9 @@ class GaitPriorConfig(Section):
         "legs play the left legs' motion mirrored, at once or half a cycle later: no crab, no turn); the better "
         "of the free and the symmetric winner is kept"
     )
+    mirror_tol: float = Field(0.15, gt=0, le=1, description="a joint's mirror partner lies within this × robot size")
     steer_max: float = Field(0.0, ge=0, lt=1, description="walking gaits steer at the commanded yaw rate by "
                              "scaling left/right amplitudes 1 ± u, |u| ≤ this (gain measured by the search; 0: off)")
-    mirror_tol: float = Field(0.15, gt=0, le=1, description="a joint's mirror partner lies within this × robot size")
     validate_top: int = Field(4, ge=1, description="best candidates per direction replayed for validation")
     validate_s: float = Field(6.0, gt=0, description="validation episode length (several envs per candidate), s")
     seed: int = 0

@@ -183,7 +183,8 @@ def test_search_finds_a_forward_gait(peer_frog_urdf):
 @pytest.mark.testdata
 def test_search_measures_the_steering_gain(peer_frog_urdf):
     from t2r.sim.batched import BatchedLocomotionEnv
-    from t2r.sim.gait_search import _calibrate_steering, _joint_sides
+    from t2r.sim.gait_search import _calibrate_steering
+    from t2r.sim.symmetry import env_joint_geometry, joint_sides
 
     cfg = load_config(["smoke"], None, [*TINY_SEARCH, "sim.gait_prior.directions=[x+]", "sim.gait_prior.mirror=[]",
                                         "sim.gait_prior.steer_max=0.3"]).sim
@@ -193,7 +194,7 @@ def test_search_measures_the_steering_gain(peer_frog_urdf):
     assert prior.steer_max == 0.3
     # calibration: 4 envs play a walking pattern steered left, 4 steered right, for 1 s
     env = BatchedLocomotionEnv(peer_frog_urdf, cfg, 8, seed=0)
-    side = _joint_sides(env)
+    side = joint_sides(env_joint_geometry(env)[0], env.index.size_m)
     walk = GaitPattern(np.full(8, 0.4), np.tile([0.0, 0.25], 4), np.zeros(8), speed=0.1)
     still = GaitPattern(np.full(8, 0.4), np.zeros(8), np.zeros(8), speed=0.0)  # too slow to steer
     out, played = _calibrate_steering(env, {"x+": walk, "x-": still}, side, cfg, 0.3, 1.0, 4)

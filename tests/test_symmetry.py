@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from t2r.sim.symmetry import MirrorMap, find_mirror_map, joint_anchors_axes, symmetrize_patterns
+from t2r.sim.symmetry import (MirrorMap, env_joint_geometry, find_mirror_map, joint_anchors_axes, joint_sides,
+                              symmetrize_patterns)
 
 # a toy quadruped: per leg a pitch joint (axis +y) and a roll joint (axis +x) at the hip, and a
 # spine yaw joint (axis +z) on the midplane; legs 0/1 front left/right, 2/3 hind left/right
@@ -24,6 +25,11 @@ def test_mirror_map_of_a_symmetric_robot():
     q = np.arange(9.0)
     np.testing.assert_array_equal(mm.mirror(mm.mirror(q)), q)  # an involution
     assert mm.mirror(q)[2] == 0.0 and mm.mirror(q)[3] == -1.0 and mm.mirror(q)[8] == -8.0
+
+
+def test_joint_sides():
+    np.testing.assert_array_equal(joint_sides(ANCHORS, 0.3), [1, 1, -1, -1, 1, 1, -1, -1, 0])
+    np.testing.assert_array_equal(joint_sides(ANCHORS + [0.0, 0.4, 0.0], 0.3), joint_sides(ANCHORS, 0.3))
 
 
 def test_mirror_map_follows_the_midplane_and_tolerates_small_asymmetry():
@@ -70,6 +76,7 @@ def test_peer_frog_mirror_map(peer_frog_urdf):
     env = BatchedLocomotionEnv(peer_frog_urdf, SimConfig(), 1)
     idx = env.index
     anchors, axes = joint_anchors_axes(env.model, idx.joint_qpos, idx.base_qpos, idx.default_joint_pos)
+    np.testing.assert_array_equal(env_joint_geometry(env)[0], anchors)
     assert np.allclose(np.linalg.norm(axes, axis=1), 1.0)
     mm, why = find_mirror_map(anchors, axes, idx.size_m)
     assert isinstance(mm, MirrorMap) and why == ""
@@ -88,11 +95,11 @@ def test_our_own_robots_have_a_mirror_map(tmp_path):
     from t2r.geometry import creatures
     from t2r.geometry.pipeline import build_robot
     from t2r.sim.batched import BatchedLocomotionEnv
-    from t2r.sim.gait_search import _joint_sides, _robot_mirror_map
 
     report = build_robot(creatures.sprawled(), GeometryConfig(), tmp_path / "robot", variants=0, source="sprawled")
     env = BatchedLocomotionEnv(report["urdf"], SimConfig(), 1)
-    mm, why = _robot_mirror_map(env, 0.15)
+    anchors, axes = env_joint_geometry(env)
+    mm, why = find_mirror_map(anchors, axes, env.index.size_m, 0.15)
     assert why == "" and mm.max_mismatch_m < 0.005
-    side = _joint_sides(env)
+    side = joint_sides(anchors, env.index.size_m)
     assert np.all(side != 0) and np.all(side[mm.pair] == -side)  # partners sit on opposite sides

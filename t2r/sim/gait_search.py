@@ -41,7 +41,7 @@ import torch
 
 from t2r.config import SimConfig
 from t2r.sim.gait_prior import DIRECTIONS, GaitPattern, GaitPrior
-from t2r.sim.symmetry import MirrorMap, find_mirror_map, joint_anchors_axes, symmetrize_patterns
+from t2r.sim.symmetry import env_joint_geometry, find_mirror_map, joint_sides, symmetrize_patterns
 
 #: step sizes of the round-1 mutations: (amplitude, bias) as fractions of their bounds, phase in cycles
 _MUTATION = (0.12, 0.12, 0.06)
@@ -121,21 +121,6 @@ def _play(env, amp: np.ndarray, phase: np.ndarray, bias: np.ndarray, sim: SimCon
     return vel_sum * dt, dyaw, fell
 
 
-def _robot_mirror_map(env, tol: float) -> tuple[MirrorMap | None, str]:
-    """The batched env's joint mirror map (or None and why not)."""
-    idx = env.index
-    anchors, axes = joint_anchors_axes(env.model, idx.joint_qpos, idx.base_qpos, idx.default_joint_pos)
-    return find_mirror_map(anchors, axes, idx.size_m, tol)
-
-
-def _joint_sides(env) -> np.ndarray:
-    """+1 for joints left of the robot's midplane (y > mean joint y), −1 right, 0 on it."""
-    idx = env.index
-    anchors, _ = joint_anchors_axes(env.model, idx.joint_qpos, idx.base_qpos, idx.default_joint_pos)
-    dy = anchors[:, 1] - anchors[:, 1].mean()
-    return np.where(np.abs(dy) > 0.02 * idx.size_m, np.sign(dy), 0.0)
-
-
 def _calibrate_steering(env, patterns: dict[str, GaitPattern], side: np.ndarray, sim: SimConfig, u: float,
                         seconds: float, k_pop: int) -> tuple[dict[str, GaitPattern], int]:
     """Measure each walking pattern's yaw rate per unit of left/right amplitude differential.
@@ -184,11 +169,15 @@ def search_gait_prior(
     dirs = list(dict.fromkeys(gp.directions))
     if sim.gait_clock_hz <= 0:
         raise ValueError("gait search needs sim.gait_clock_hz > 0")
+    # the robot's joint geometry at its default pose (one small env): mirror map and left/right sides
+    probe = BatchedLocomotionEnv(robot_urdf, sim, 1, seed=gp.seed, nthreads=1)
+    anchors, axes = env_joint_geometry(probe)
+    size_m = probe.index.size_m
+    probe.close()
+    side = joint_sides(anchors, size_m)
     mirror_map, mirror_note = None, "not asked"
     if set(gp.mirror) & set(dirs):
-        probe = BatchedLocomotionEnv(robot_urdf, sim, 1, seed=gp.seed, nthreads=1)
-        mirror_map, mirror_note = _robot_mirror_map(probe, gp.mirror_tol)
-        probe.close()
+        mirror_map, mirror_note = find_mirror_map(anchors, axes, size_m, gp.mirror_tol)
     # one slot of k_pop candidates per direction, and a second, mirror-symmetric one per mirrored direction
     slots = [(d, False) for d in dirs] + [(d, True) for d in dirs if mirror_map is not None and d in gp.mirror]
     k_pop = gp.population
@@ -313,7 +302,6 @@ def search_gait_prior(
         v = float(speed[sel].mean()) if not fell_any else 0.0
         patterns[name] = GaitPattern(amp[i].copy(), phase[i].copy(), bias[i].copy(), v)
     patterns = {d: patterns[d] for d in dirs}
-    side = _joint_sides(env)
     if gp.steer_max > 0:
         patterns, played = _calibrate_steering(env, patterns, side, sim, gp.steer_max, gp.validate_s, k_pop)
         env_steps += played

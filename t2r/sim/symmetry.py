@@ -57,6 +57,18 @@ def joint_anchors_axes(model: mujoco.MjModel, joint_qpos: np.ndarray, base_qpos:
     return d.xanchor[ids].copy(), d.xaxis[ids].copy()
 
 
+def env_joint_geometry(env) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`joint_anchors_axes` of a :class:`~t2r.sim.batched.BatchedLocomotionEnv`'s robot at its default pose."""
+    idx = env.index
+    return joint_anchors_axes(env.model, idx.joint_qpos, idx.base_qpos, idx.default_joint_pos)
+
+
+def joint_sides(anchors: np.ndarray, size_m: float) -> np.ndarray:
+    """+1 for joints left of the midplane (y > mean anchor y), −1 right, 0 within 2 % of ``size_m`` of it."""
+    dy = np.asarray(anchors, float)[:, 1] - np.asarray(anchors, float)[:, 1].mean()
+    return np.where(np.abs(dy) > 0.02 * size_m, np.sign(dy), 0.0)
+
+
 def find_mirror_map(anchors: np.ndarray, axes: np.ndarray, size_m: float,
                     tol: float = 0.15) -> tuple[MirrorMap | None, str]:
     """The mirror map of joints with world ``anchors``/``axes`` (nu, 3) about the plane y = mean anchor y.
