@@ -465,7 +465,11 @@ def bench_learn_cmd(
                          f"prior search {learn['gait_prior']['wall_s']:.0f} s")
         if "vel_error_floor_mps" in tr:
             info(common, f"  command grid: vel_error {tr['vel_error_mps']:.3f} m/s "
-                         f"(floor of the velocities reached: {tr['vel_error_floor_mps']:.3f} m/s)")
+                         f"(of the mean velocities {tr['mean_vel_error_mps']:.3f}; floor of the velocities "
+                         f"reached: {tr['vel_error_floor_mps']:.3f} m/s)")
+            kin = learn["reach"]["kinematic_mps"]
+            info(common, f"  legs' no-slip top speed (servo limit × lever arms): x {kin['x']:.2f}, y {kin['y']:.2f} m/s; "
+                         f"grid asks up to {learn['reach']['grid_max_mps'][0]:.2f} m/s per axis")
         first = learn.get("first_5m")
         when = "never" if first is None else "{:.0f} s".format(first["wall_s"])
         info(common, f"  5 m first reached: {when}; budget wall {learn['budget_wall_s']:.0f} s")

@@ -126,6 +126,16 @@ def test_grid_of_commands_and_grid_error():
     s = ev.summarize_grid(trajs, speed_limit=5.4)
     assert s["vel_error_mps"] == pytest.approx(0.1) and s["commands"] == 2
     assert len(s["contact_fraction"]) == 4
+    assert s["mean_vel_error_mps"] == pytest.approx(0.1)  # steady speeds: no within-stride part
+
+
+def test_grid_mean_velocity_error_averages_the_stride_out():
+    # a gait surging 0.3 ± 0.1 m/s within each stride, commanded 0.3: instantaneous error 2/π·0.1, mean-velocity error 0
+    tr = _traj(T=1000, speed=0.3)
+    tr.base_lin_vel[:, 0] = 0.3 + 0.1 * np.sin(2 * np.pi * 2.0 * np.arange(1000) * DT)
+    s = ev.summarize_grid([tr], speed_limit=5.4)
+    assert s["vel_error_mps"] == pytest.approx(0.2 / np.pi, rel=5e-3)  # sampled at 50 Hz
+    assert s["mean_vel_error_mps"] == pytest.approx(0.0, abs=1e-9)
 
 
 def test_grid_reports_per_command_and_reach_floor():
@@ -205,7 +215,7 @@ def test_learning_curve_plot_marks_the_kept_policy(tmp_path):
 
 @pytest.mark.testdata
 def test_locomotion_eval_validation_return_weighs_every_episode(peer_frog_urdf):
-    """val_mean_return = the mean return over all validation episodes: 4 forward tests + the grid's."""
+    """val_mean_return = the mean return over all validation episodes: the forward tests + the grid's."""
     torch = pytest.importorskip("torch")
     from t2r.config import SimConfig
     from t2r.rl.networks import make_actor_critic
@@ -218,7 +228,7 @@ def test_locomotion_eval_validation_return_weighs_every_episode(peer_frog_urdf):
     probe.close()
     grid = np.array([[0.2, 0.0, 0.0], [0.0, 0.0, 0.5]])
     m = ev.locomotion_eval(lambda n: BatchedLocomotionEnv(peer_frog_urdf, cfg, n, seed=3), ac.actor,
-                           speed_limit=5.4, seconds=1.0, grid=grid)
+                           speed_limit=5.4, seconds=1.0, grid=grid, forward_episodes=3)
     assert len(m["grid"]) == 2
-    assert m["val_mean_return"] == pytest.approx((4 * m["mean_return"] + 2 * m["grid_mean_return"]) / 6)
+    assert m["val_mean_return"] == pytest.approx((3 * m["mean_return"] + 2 * m["grid_mean_return"]) / 5)
     assert m["mean_return"] != m["grid_mean_return"]

@@ -49,6 +49,18 @@ def test_lin_vel_progress_hand_computed():
     np.testing.assert_allclose(back, [-1.0])
 
 
+def test_lin_vel_cross_hand_computed():
+    cmd = np.array([[0.3, 0.0, 0.0], [0.0, 0.4, 0.0], [0.05, 0.0, 0.0], [0.3, 0.3, 0.0]])
+    vel = np.array([[0.3, -0.03, 0.0], [0.1, 0.4, 0.0], [0.0, 0.05, 0.0], [0.3, 0.0, 0.0]])
+    ctx = make_ctx(4, 2, 4, commands=cmd, lin_vel=vel)
+    # 3 cm/s of crab at 0.3 m/s → 0.1; 0.1 m/s across a y command → 0.25; below min_command → 0;
+    # a diagonal command met only along x: |v × ĉ| = 0.3/√2 over 0.3·√2 → 0.5
+    np.testing.assert_allclose(R.lin_vel_cross(ctx), [0.1, 0.25, 0.0, 0.5])
+    fast = make_ctx(1, 2, 4, commands=cmd[:1], lin_vel=np.array([[0.0, 0.9, 0.0]]))
+    np.testing.assert_allclose(R.lin_vel_cross(fast), [1.0])  # capped at 1
+    assert R.lin_vel_cross(ctx).min() >= 0.0  # a price on either side: use a negative weight
+
+
 def test_clock_features_offsets_and_obs_dim():
     np.testing.assert_allclose(clock_features(np.array([0.0, 0.25])), [[0.0, 1.0], [1.0, 0.0]], atol=1e-12)
     xy = np.array([[0.05, 0.14], [-0.1, 0.15], [0.06, -0.15], [-0.1, -0.15]])  # FL, RL, FR, RR
@@ -196,6 +208,10 @@ def test_bench_learn_reports_baselines_curve_and_throughput(peer_frog_urdf):
     assert t["end_to_end_frames_per_s"] > 0 and t["env_only_frames_per_s"] > 0 and t["ratio"] > 0
     assert set(r["goals"]) >= {"forward_distance_m", "no_falls", "contact_fraction"}
     assert r["first_5m"] is None or r["first_5m"]["frames"] in (64, 128)
+    # the peer frog's legs could sweep faster than the grid's largest command: kinematics do not cap tracking
+    reach = r["reach"]
+    assert reach["kinematic_mps"]["x"] > reach["grid_max_mps"][0] and reach["kinematic_mps"]["y"] > reach["grid_max_mps"][1]
+    assert len(reach["kinematic_mps"]["per_foot"]) == 4 and reach["gait_prior_mps"] is None
     # ppo.seed drives the bench (training and the random baseline), like `t2r train`
     other = bench_learn(peer_frog_urdf, sim, ppo.model_copy(update={"seed": 1}), eval_every=64, seconds=0.4,
                         env_only_steps=6, grid_eval=False)

@@ -9,7 +9,8 @@ geometry:
 # training starts from a searched open-loop gait prior (one tested gait per direction, played
 # by the command) and PPO learns a small residual: little noise, a small fixed actor step, a
 # critic warmed up first and then trained at its own fixed lr, and the prior's blend weights in
-# the observation (which gait plays). The tracking terms compare the command with the
+# the observation (which gait plays). A linear cross-track penalty teaches the residual to stop
+# the gait's crab. The tracking terms compare the command with the
 # stride-averaged velocity; the best policy on the validation episodes (forward test + command
 # grid) is kept.
 sim:
@@ -28,6 +29,7 @@ sim:
     observe_weights: true   # without it one residual serves every gait and PPO breaks the forward one
   rewards:
     lin_vel_progress: 1.0
+    lin_vel_cross: -3.0     # a linear price on crab: the searched gaits crab ~4 cm/s (0.9 m over the 20 s test)
 ppo:
   hidden: [128, 128]
   total_frames: 2000000

@@ -25,6 +25,7 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 from t2r.config import PPOConfig
 from t2r.errors import InputError
 from t2r.rl.ppo import OBS_KEY, train
+from t2r.rl.evaluate import FORWARD_EPISODES
 
 #: PPO settings that suit cartpole-swingup on one DMControlEnv (1 env, long rollouts).
 CARTPOLE_PPO = dict(
@@ -193,7 +194,8 @@ def env_only_frames_per_s(env, steps: int = 60, seed: int = 0) -> float:
 FORWARD_KEYS = ("distance_m", "lateral_m", "vel_error_mps", "gait_hz", "speed_limit_frac", "mean_joint_power_w")
 
 
-def forward_test(make_env, actor, *, speed_limit: float, vx: float = 0.3, seconds: float = 20.0, n: int = 4):
+def forward_test(make_env, actor, *, speed_limit: float, vx: float = 0.3, seconds: float = 20.0,
+                 n: int = FORWARD_EPISODES):
     """Forward test: ``n`` envs at command (vx, 0, 0) with heading target 0 for ``seconds`` → mean metrics.
 
     Returns distance_m, lateral_m, vel_error_mps, gait_hz, speed_limit_frac, mean_joint_power_w
@@ -258,7 +260,9 @@ def bench_learn(
     ``ppo.keep_best``: the full :func:`~t2r.rl.evaluate.locomotion_eval` block when
     ``grid_eval``, else the forward test),
     ``curve``, ``throughput``, ``goals`` (pass/fail), ``first_5m`` (frames and wall-clock seconds
-    at which the curve first reached 5 m, or None) and the configs.
+    at which the curve first reached 5 m, or None), ``reach`` (the legs' kinematic top speed,
+    :func:`t2r.sim.reach.walk_speed_bound`, beside the gaits' speeds and the grid's largest
+    command: what limits grid tracking) and the configs.
     """
     from t2r.config import SimConfig, load_config
     from t2r.rl.evaluate import locomotion_eval
@@ -290,6 +294,9 @@ def bench_learn(
 
     limit = sim.velocity
     probe = make_env(1)
+    from t2r.sim.reach import walk_speed_bound
+
+    kinematic = walk_speed_bound(probe.model, probe.index, limit, sim.joint_range)
     baselines = {
         kind: forward_test(lambda n: make_env(n, with_prior=False), _ConstantActor(probe.action_spec, kind, seed),
                            speed_limit=limit, vx=vx, seconds=seconds)
@@ -298,6 +305,7 @@ def bench_learn(
     if prior is not None:  # the open-loop prior alone (zero residual): what PPO starts from
         baselines["prior_only"] = forward_test(make_env, _ConstantActor(probe.action_spec, "zero", seed),
                                                speed_limit=limit, vx=vx, seconds=seconds)
+    sim_ranges = probe.core.ranges
     probe.close()
     baseline_s = time.perf_counter() - t_start - prior_s
 
@@ -369,6 +377,11 @@ def bench_learn(
         },
         "gait_prior": None if prior is None else {
             "wall_s": prior_s, "speeds": {d: p.speed for d, p in prior.patterns.items()}, **prior.to_dict()},
+        # what limits grid tracking: the legs' no-slip top speed (servo speed limit × lever arms)
+        # against the speeds the gaits reach and the grid's largest command
+        "reach": {"kinematic_mps": kinematic, "grid_max_mps": [sim_ranges.lin_vel_x, sim_ranges.lin_vel_y],
+                  "gait_prior_mps": None if prior is None else {d: p.speed for d, p in prior.patterns.items()
+                                                                if "yaw" not in d}},
         "budget_wall_s": prior_s + pre + res.wall_s,  # prior search + training incl. evals (baselines excluded)
         "kept": None if res.best_eval is None else {"frames": res.best_eval["frames"], "metric": ppo.keep_best},
         "baseline_s": baseline_s,

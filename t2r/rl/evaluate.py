@@ -198,6 +198,11 @@ def speed_limit_fraction(joint_vel: np.ndarray, limit: float, rtol: float = 1e-3
 
 
 # --------------------------------------------------------------------------- bundles
+#: episodes of the forward test. Lateral drift is chaotic: one gait measured 0.48–0.89 m over four
+#: episodes by evaluation seed, 0.92–0.96 m over sixteen (README), so the drift goal needs sixteen.
+FORWARD_EPISODES = 16
+
+
 def summarize(
     traj: Trajectory, *, speed_limit: float, sigma: float = 0.25, skip_s: float = 0.0
 ) -> dict[str, Any]:
@@ -246,8 +251,11 @@ def summarize_grid(
 ) -> dict[str, Any]:
     """Metrics over a grid of commands (one trajectory per command): means of the per-episode values.
 
-    ``vel_error_mps`` is the mean ‖v* − v‖ over all samples of all grid episodes; ``falls`` is
-    the total; ``contact_fraction`` is averaged foot by foot.
+    ``vel_error_mps`` is the mean ‖v* − v‖ over all samples of all grid episodes;
+    ``mean_vel_error_mps`` the mean over commands of ‖v* − v̄‖ with v̄ the episode's mean velocity —
+    what is left of the error once the surge and sway within each stride are averaged out (by
+    Jensen's inequality never above ``vel_error_mps``); ``falls`` is the total;
+    ``contact_fraction`` is averaged foot by foot.
     """
     if not trajs:
         raise InputError("summarize_grid(): no trajectories")
@@ -264,6 +272,8 @@ def summarize_grid(
          "vel_error_mps": vel_error(t.commands[i:, :2], t.base_lin_vel[i:, :2]), "falls": r["falls"]}
         for t, i, r in zip(trajs, k, rows)
     ]
+    out["mean_vel_error_mps"] = float(np.mean([
+        np.linalg.norm(np.asarray(c["command"][:2]) - np.asarray(c["mean_vel_xy"])) for c in out["per_command"]]))
     out["falls"] = int(sum(r["falls"] for r in rows))
     out["contact_fraction"] = [float(v) for v in np.mean([r["contact_fraction"] for r in rows], axis=0)]
     out["commands"] = len(rows)
@@ -436,13 +446,16 @@ def locomotion_eval(
     grid: np.ndarray | None = None,
     sigma: float = 0.25,
     reach_xy: Sequence[Sequence[float]] | None = None,
+    forward_episodes: int = FORWARD_EPISODES,
 ) -> dict[str, Any]:
     """The `--json` eval block for a robot: forward test + command-grid tracking error.
 
-    ``make_env(n)`` builds a batched env with n envs. Forward test: every env at (vx, 0, 0) with
-    heading target 0 for ``seconds`` → means of :func:`summarize` (``falls`` summed). Grid:
+    ``make_env(n)`` builds a batched env with n envs. Forward test: ``forward_episodes`` envs
+    (other reset noise each) at (vx, 0, 0) with heading target 0 for ``seconds`` → means of
+    :func:`summarize` (``falls`` summed). Grid:
     ``grid`` (K, 3) commands (default :func:`command_grid` over the env's command ranges, 3
-    levels) held fixed → ``vel_error_mps`` and ``grid_vel_tracking``; ``vel_error_floor_mps`` is
+    levels) held fixed → ``vel_error_mps``, ``mean_vel_error_mps`` (see :func:`summarize_grid`)
+    and ``grid_vel_tracking``; ``vel_error_floor_mps`` is
     :func:`reach_error_floor` of the grid against the convex hull of the mean velocities the
     policy reached on it (and the velocities ``reach_xy``, e.g. the gait prior's speeds): the
     part of the error that is a speed limit rather than poor tracking. ``grid`` lists the
@@ -450,7 +463,7 @@ def locomotion_eval(
     validation episodes (forward test and grid), a ``ppo.keep_best`` score that also sees heading
     hold, which the fixed-yaw-rate grid does not.
     """
-    env = make_env(4)
+    env = make_env(forward_episodes)
     steps = int(round(seconds / env.core.control_dt))
     fwd = record_batched(env, actor, steps, np.array([vx, 0.0, 0.0]), heading=np.zeros(env.n))
     rows = [summarize(t, speed_limit=speed_limit, sigma=sigma) for t in fwd]
@@ -471,6 +484,7 @@ def locomotion_eval(
     g = summarize_grid(grid_trajs, speed_limit=speed_limit, sigma=sigma)
     genv.close()
     out["vel_error_mps"] = g["vel_error_mps"]
+    out["mean_vel_error_mps"] = g["mean_vel_error_mps"]
     out["grid_vel_tracking"] = g["vel_tracking"]
     out["grid_mean_return"] = g["mean_return"]  # the training objective over the grid (a validation score)
     # every validation episode counts once: the heading-mode forward test and the fixed-command grid

@@ -12,7 +12,7 @@ arena (flat plane by default, or any pre-built arena entity) and sets the physic
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import mujoco
@@ -200,11 +200,28 @@ class SceneIndex:
     size_m: float  # largest bounding-box extent of the robot, m
     joint_names: tuple[str, ...]
     foot_names: tuple[str, ...]
+    foot_body: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))  # body ids of the feet
 
     @property
     def n_joints(self) -> int:
         """Number of actuated joints."""
         return len(self.joint_qpos)
+
+
+def is_collision_geom(m: mujoco.MjModel, g: int) -> bool:
+    """Whether geom ``g`` takes part in collisions (contype or conaffinity set)."""
+    return not (m.geom_contype[g] == 0 and m.geom_conaffinity[g] == 0)
+
+
+def geom_world_points(m: mujoco.MjModel, d: mujoco.MjData, g: int) -> np.ndarray:
+    """World-frame points (K, 3) bounding geom ``g`` after kinematics: a mesh's vertices, else its AABB corners."""
+    if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH:
+        mid = m.geom_dataid[g]
+        v = m.mesh_vert[m.mesh_vertadr[mid] : m.mesh_vertadr[mid] + m.mesh_vertnum[mid]]
+    else:
+        corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
+        v = m.geom_aabb[g, :3] + corners * m.geom_aabb[g, 3:]
+    return v @ d.geom_xmat[g].reshape(3, 3).T + d.geom_xpos[g]
 
 
 def scene_index(scene: Scene, physics: mjcf.Physics) -> SceneIndex:
@@ -229,17 +246,8 @@ def scene_index(scene: Scene, physics: mjcf.Physics) -> SceneIndex:
     mujoco.mj_kinematics(m, d)
     robot_body_ids = {int(physics.bind(b).element_id) for b in robot.mjcf_model.find_all("body")}
     robot_body_ids.add(int(physics.bind(robot.base).element_id))
-    pts = []
-    for g in range(m.ngeom):
-        if m.geom_bodyid[g] not in robot_body_ids or (m.geom_contype[g] == 0 and m.geom_conaffinity[g] == 0):
-            continue
-        if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH:
-            mid = m.geom_dataid[g]
-            v = m.mesh_vert[m.mesh_vertadr[mid] : m.mesh_vertadr[mid] + m.mesh_vertnum[mid]]
-        else:
-            corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
-            v = m.geom_aabb[g, :3] + corners * m.geom_aabb[g, 3:]
-        pts.append(v @ d.geom_xmat[g].reshape(3, 3).T + d.geom_xpos[g])
+    pts = [geom_world_points(m, d, g) for g in range(m.ngeom)
+           if m.geom_bodyid[g] in robot_body_ids and is_collision_geom(m, g)]
     if not pts:
         raise InputError(f"{robot.source}: the robot has no collision geometry")
     allp = np.concatenate(pts)
@@ -259,4 +267,5 @@ def scene_index(scene: Scene, physics: mjcf.Physics) -> SceneIndex:
         size_m=float((allp.max(0) - allp.min(0)).max()),
         joint_names=tuple(j.name for j in robot.joints),
         foot_names=tuple(b.name for b in robot.feet),
+        foot_body=np.array([int(physics.bind(b).element_id) for b in robot.feet], dtype=np.int64),
     )

@@ -147,6 +147,20 @@ def lin_vel_progress(c: RewardContext) -> np.ndarray:
     return np.where(_moving(c), np.clip(along / safe, -1.0, 1.0), 0.0)
 
 
+def lin_vel_cross(c: RewardContext) -> np.ndarray:
+    """Base speed across the commanded xy direction over the commanded speed, clipped to [0, 1].
+
+    0 when the xy command is (near) zero. The cross-track partner of :func:`lin_vel_progress`
+    (use a negative weight): linear in the sideways speed, so a gait that crabs by a few cm/s —
+    too little for the exponential tracking kernel to notice, but half a metre of drift over a
+    20 s test — still pays for it.
+    """
+    cmd = c.commands[:, :2]
+    speed = np.maximum(np.linalg.norm(cmd, axis=1), 1e-9)
+    across = np.abs(c.track_xy[:, 0] * cmd[:, 1] - c.track_xy[:, 1] * cmd[:, 0]) / speed
+    return np.where(_moving(c), np.clip(across / speed, 0.0, 1.0), 0.0)
+
+
 def joint_power(c: RewardContext) -> np.ndarray:
     """Σ|q̇·τ| (W), mechanical power of the servos."""
     return np.sum(np.abs(c.joint_vel * c.torques), axis=1)
@@ -167,6 +181,7 @@ REWARD_TERMS: dict[str, RewardFn] = {
     "joint_power": joint_power,
     "gait_phase": gait_phase,
     "lin_vel_progress": lin_vel_progress,
+    "lin_vel_cross": lin_vel_cross,
 }
 
 
