@@ -448,6 +448,10 @@ class PPOConfig(Section):
         None, description="eval metric to maximise (e.g. grid_mean_return): evaluate at frame 0 too and keep the "
         "best-scoring evaluated policy as the result (early stopping on a validation set of commands)"
     )
+    patience: int = Field(
+        0, ge=0, description="with keep_best: stop once this many evaluations in a row found no better policy "
+        "(early stopping; 0 = train to total_frames)"
+    )
     critic_lr: float | None = Field(
         None, gt=0, description="fixed lr of the critic in its own optimizer group; None = the actor's (adaptive) "
         "lr, as rsl_rl"

@@ -232,3 +232,17 @@ def test_locomotion_eval_validation_return_weighs_every_episode(peer_frog_urdf):
     assert len(m["grid"]) == 2
     assert m["val_mean_return"] == pytest.approx((3 * m["mean_return"] + 2 * m["grid_mean_return"]) / 5)
     assert m["mean_return"] != m["grid_mean_return"]
+    # the feet's slip is sampled in both parts (every 10th step): a real, non-negative speed
+    assert m["foot_slip_mps"] >= 0 and m["grid_foot_slip_mps"] >= 0 and "foot_slip_mps" in m["grid"][0]
+
+
+def test_foot_slip_averages_the_sampled_contacts():
+    slip = np.full((1000, 4), np.nan)
+    slip[::10, :2] = 0.3  # two feet sliding at 0.3 m/s when sampled, the others in the air
+    slip[::10, 2] = 0.1
+    assert ev.summarize(_traj(), speed_limit=5.4)["foot_slip_mps"] is None  # not measured
+    tr = ev.Trajectory(**{**_traj().__dict__, "foot_slip": slip})
+    assert ev.summarize(tr, speed_limit=5.4)["foot_slip_mps"] == pytest.approx((0.3 + 0.3 + 0.1) / 3)
+    assert ev.mean_or_none([None, 0.2, 0.4]) == pytest.approx(0.3) and ev.mean_or_none([None]) is None
+    with pytest.raises(InputError, match="foot_slip"):
+        ev.Trajectory(**{**_traj().__dict__, "foot_slip": slip[:10]})

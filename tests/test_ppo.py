@@ -298,6 +298,30 @@ def test_keep_best_survives_resume(tmp_path):
     assert all(torch.equal(pf[k], pr[k]) for k in pf)
 
 
+def test_patience_stops_once_the_validation_score_stops_improving(tmp_path):
+    cfg = PPOConfig(total_frames=16 * 20 * 8, keep_best="score", patience=2, **TINY)
+    table = {0: 1.0, 320: 7.0, 640: 2.0, 960: 3.0, 1280: 9.0, 1600: 9.5}  # 2 misses after 320: stop at 960
+    res = train(PointMassEnv(16), cfg, seed=1, eval_fn=lambda a, f: {"score": table[f]}, eval_every=320,
+                checkpoint_dir=tmp_path)
+    assert res.stopped_early and res.frames == 960 and [e["frames"] for e in res.evals] == [0, 320, 640, 960]
+    assert res.best_eval["frames"] == 320 and (tmp_path / "policy.pt").is_file()
+    # without patience the same run goes on and finds the later, better policy
+    full = train(PointMassEnv(16), cfg.model_copy(update={"patience": 0}), seed=1,
+                 eval_fn=lambda a, f: {"score": table.get(f, 0.0)}, eval_every=320)
+    assert not full.stopped_early and full.frames == cfg.total_frames and full.best_eval["frames"] == 1600
+    # the count of misses is training state: interrupted after the first miss, resumed, it stops at the same frame
+    part = tmp_path / "part"
+    train(PointMassEnv(16), cfg, seed=1, eval_fn=lambda a, f: {"score": table[f]}, eval_every=320,
+          checkpoint_dir=part, stop_after_frames=400)  # stops at 640, one miss in
+    resumed = train(PointMassEnv(16), cfg, seed=1, eval_fn=lambda a, f: {"score": table[f]}, eval_every=320,
+                    resume_from=part)
+    assert resumed.stopped_early and resumed.frames == 960 and resumed.best_eval["frames"] == 320
+    pf, pr = _params(res), _params(resumed)
+    assert all(torch.equal(pf[k], pr[k]) for k in pf)
+    again = train(PointMassEnv(16), cfg, seed=1, eval_fn=lambda a, f: {"score": table[f]}, resume_from=tmp_path)
+    assert again.stopped_early and again.frames == 960  # a finished early stop stays finished
+
+
 def test_critic_lr_is_a_fixed_group_of_its_own(tmp_path):
     """ppo.critic_lr: the KL rule adapts the actor's lr only; the critic keeps its own, also across resume."""
     from t2r.rl.checkpoint import load_checkpoint

@@ -81,3 +81,27 @@ def test_walk_speed_bound_tries_the_default_pose_and_random_ones():
     assert out["x"] >= default[0] and out["y"] >= default[1] and len(out["per_foot"]) == 1
     poses = np.random.default_rng(0).uniform(-0.5, 0.5, (32, 2))
     assert out["x"] == pytest.approx(max(default[0], foot_sweep_speed(m, index, 5.4, poses)[0, 0]))
+
+
+def test_foot_slip_is_the_contact_points_horizontal_speed():
+    from t2r.sim.reach import foot_slip_speeds, slip_along
+
+    m = mujoco.MjModel.from_xml_string(LEG.replace("<worldbody>", '<worldbody><geom type="plane" size="1 1 .1"/>'))
+    d = mujoco.MjData(m)
+    foot = [m.body("shin").id]
+    d.qpos[2] = 0.109  # the foot's bottom 1 mm into the floor: in contact
+    d.qvel[:3] = [0.2, -0.1, 0.0]  # the whole robot dragged sideways, joints still: every point slides at ‖v‖
+    mujoco.mj_forward(m, d)
+    assert foot_slip_speeds(m, d, foot)[0] == pytest.approx(np.hypot(0.2, 0.1), rel=1e-9)
+    d.qvel[:] = 0.0
+    d.qvel[6] = 1.0  # hip swinging at 1 rad/s with the base still: the tip, 11 cm below the axis, slides at 0.11 m/s
+    mujoco.mj_forward(m, d)
+    assert foot_slip_speeds(m, d, foot)[0] == pytest.approx(0.11, abs=2e-3)
+    d.qpos[2] = 0.2  # lifted: no contact, no slip sample
+    mujoco.mj_forward(m, d)
+    assert np.isnan(foot_slip_speeds(m, d, foot)[0])
+    states = np.stack([np.r_[0, 0, 0.109, 1, 0, 0, 0, 0, 0], np.r_[0, 0, 0.2, 1, 0, 0, 0, 0, 0]])
+    vels = np.zeros((2, m.nv))
+    vels[:, 0] = 0.3
+    out = slip_along(m, foot, states, vels)
+    assert out[0, 0] == pytest.approx(0.3) and np.isnan(out[1, 0])

@@ -42,6 +42,7 @@ ppo:
   init_log_std: -3.0        # TanhNormal on ±2.4: action std 0.12, joint noise 0.06 rad (0.16 rad stops the gait)
   critic_warmup_iters: 10
   keep_best: val_mean_return
+  patience: 3               # PPO loses the gait after 0.6-0.8 M frames: stop 3 evaluations after the best
   threads: 1
   eval_every_frames: 200000
 evolution:

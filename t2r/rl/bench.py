@@ -25,7 +25,7 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 from t2r.config import PPOConfig
 from t2r.errors import InputError
 from t2r.rl.ppo import OBS_KEY, train
-from t2r.rl.evaluate import FORWARD_EPISODES
+from t2r.rl.evaluate import FORWARD_EPISODES, SLIP_EVERY, mean_or_none
 
 #: PPO settings that suit cartpole-swingup on one DMControlEnv (1 env, long rollouts).
 CARTPOLE_PPO = dict(
@@ -199,7 +199,7 @@ def forward_test(make_env, actor, *, speed_limit: float, vx: float = 0.3, second
     """Forward test: ``n`` envs at command (vx, 0, 0) with heading target 0 for ``seconds`` → mean metrics.
 
     Returns distance_m, lateral_m, vel_error_mps, gait_hz, speed_limit_frac, mean_joint_power_w
-    (means over envs), falls (sum) and contact_fraction (per foot, mean over envs).
+    and foot_slip_mps (means over envs), falls (sum) and contact_fraction (per foot, mean over envs).
     """
     import numpy as np
 
@@ -208,11 +208,13 @@ def forward_test(make_env, actor, *, speed_limit: float, vx: float = 0.3, second
     env = make_env(n)
     try:
         steps = int(round(seconds / env.core.control_dt))
-        trajs = record_batched(env, actor, steps, np.array([vx, 0.0, 0.0]), heading=np.zeros(env.n))
+        trajs = record_batched(env, actor, steps, np.array([vx, 0.0, 0.0]), heading=np.zeros(env.n),
+                               slip_every=SLIP_EVERY)
     finally:
         env.close()
     rows = [summarize(t, speed_limit=speed_limit) for t in trajs]
     out: dict[str, Any] = {k: float(np.mean([r[k] for r in rows])) for k in FORWARD_KEYS}
+    out["foot_slip_mps"] = mean_or_none([r["foot_slip_mps"] for r in rows])
     out["falls"] = int(sum(r["falls"] for r in rows))
     out["contact_fraction"] = [float(v) for v in np.mean([r["contact_fraction"] for r in rows], axis=0)]
     return out
@@ -383,7 +385,8 @@ def bench_learn(
                   "gait_prior_mps": None if prior is None else {d: p.speed for d, p in prior.patterns.items()
                                                                 if "yaw" not in d}},
         "budget_wall_s": prior_s + pre + res.wall_s,  # prior search + training incl. evals (baselines excluded)
-        "kept": None if res.best_eval is None else {"frames": res.best_eval["frames"], "metric": ppo.keep_best},
+        "kept": None if res.best_eval is None else {"frames": res.best_eval["frames"], "metric": ppo.keep_best,
+                                                    "stopped_early": res.stopped_early},
         "baseline_s": baseline_s,
         "throughput": {
             "frames": res.frames,

@@ -39,6 +39,9 @@ class Trajectory:
         yaw0: initial heading (rad) — the frame ``commands`` refer to at t = 0.
         joint_power: optional (T,) Σ|q̇·τ| (W) as the env reports it; when given it replaces
             the value computed from ``joint_vel`` × ``joint_torque``.
+        foot_slip: optional (T, F) horizontal speed (m/s) of each foot's contact points
+            (:func:`t2r.sim.reach.foot_slip_speeds`); NaN where the foot was in the air or the
+            step was not sampled.
     """
 
     dt: float
@@ -55,6 +58,7 @@ class Trajectory:
     mass_kg: float = 1.0
     yaw0: float = 0.0
     joint_power: np.ndarray | None = None
+    foot_slip: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         t = len(self.reward)
@@ -69,6 +73,10 @@ class Trajectory:
             if self.joint_power.shape[0] != t:
                 got = self.joint_power.shape[0]
                 raise InputError(f"Trajectory.joint_power: expected {t} samples, got {got}")
+        if self.foot_slip is not None:
+            self.foot_slip = np.asarray(self.foot_slip, dtype=float)
+            if self.foot_slip.ndim != 2 or self.foot_slip.shape[0] != t:
+                raise InputError(f"Trajectory.foot_slip: expected shape (T={t}, F), got {self.foot_slip.shape}")
         if self.dt <= 0:
             raise InputError(f"Trajectory.dt {self.dt}: must be > 0 s")
 
@@ -191,6 +199,24 @@ def mean_air_time(contact: np.ndarray, dt: float) -> float:
     return float(np.mean(phases) * dt) if phases else 0.0
 
 
+def mean_or_none(values: Sequence[float | None]) -> float | None:
+    """Mean of the values that are not None (None when all are)."""
+    vals = [v for v in values if v is not None]
+    return float(np.mean(vals)) if vals else None
+
+
+def foot_slip(slip: np.ndarray | None, start: int = 0) -> float | None:
+    """Mean horizontal speed (m/s) of the feet's contact points over the sampled contacts from ``start`` on.
+
+    0 for a gait that steps (stance feet stand still), about the body speed for one that skates;
+    None without samples.
+    """
+    if slip is None:
+        return None
+    s = np.asarray(slip, dtype=float)[start:]
+    return float(np.nanmean(s)) if np.isfinite(s).any() else None
+
+
 def speed_limit_fraction(joint_vel: np.ndarray, limit: float, rtol: float = 1e-3) -> float:
     """Fraction of joint samples with |q̇| at or over the servo speed limit (within ``rtol``)."""
     v = np.abs(np.asarray(joint_vel))
@@ -201,6 +227,8 @@ def speed_limit_fraction(joint_vel: np.ndarray, limit: float, rtol: float = 1e-3
 #: episodes of the forward test. Lateral drift is chaotic: one gait measured 0.48–0.89 m over four
 #: episodes by evaluation seed, 0.92–0.96 m over sixteen (README), so the drift goal needs sixteen.
 FORWARD_EPISODES = 16
+#: the evaluations sample the feet's contact-point speeds every this many control steps (5 Hz)
+SLIP_EVERY = 10
 
 
 def summarize(
@@ -243,6 +271,7 @@ def summarize(
         "contact_fraction": contact_fraction(traj.foot_contact[k:]),
         "air_time_s": mean_air_time(traj.foot_contact[k:], traj.dt),
         "speed_limit_frac": speed_limit_fraction(traj.joint_vel[k:], speed_limit),
+        "foot_slip_mps": foot_slip(traj.foot_slip, k),
     }
 
 
@@ -266,10 +295,12 @@ def summarize_grid(
     scalar = ["mean_return", "vel_tracking", "mean_joint_power_w", "gait_hz", "air_time_s", "speed_limit_frac"]
     out: dict[str, Any] = {name: float(np.mean([r[name] for r in rows])) for name in scalar}
     out["vel_error_mps"] = vel_error(cmd, vel)
+    out["foot_slip_mps"] = mean_or_none([r["foot_slip_mps"] for r in rows])
     # per command: (vx*, vy*) and the mean velocity reached, for the reachable-set floor
     out["per_command"] = [
         {"command": [float(v) for v in t.commands[i, :3]], "mean_vel_xy": [float(v) for v in t.base_lin_vel[i:, :2].mean(0)],
-         "vel_error_mps": vel_error(t.commands[i:, :2], t.base_lin_vel[i:, :2]), "falls": r["falls"]}
+         "vel_error_mps": vel_error(t.commands[i:, :2], t.base_lin_vel[i:, :2]), "falls": r["falls"],
+         "foot_slip_mps": r["foot_slip_mps"]}
         for t, i, r in zip(trajs, k, rows)
     ]
     out["mean_vel_error_mps"] = float(np.mean([
@@ -346,6 +377,7 @@ def record_batched(
     commands: np.ndarray | None = None,
     *,
     heading: np.ndarray | None = None,
+    slip_every: int = 0,
 ) -> list[Trajectory]:
     """Deterministic episodes of a :class:`t2r.sim.batched.BatchedLocomotionEnv`, one per env.
 
@@ -356,7 +388,9 @@ def record_batched(
     ``set_commands`` (when the env has it) and the read-only hooks ``qpos_qvel()``, ``index``,
     ``core`` (commands, foot contacts) and ``model``;
     joint power is the env's own ``joint_power`` output (torques are not exposed, so
-    ``joint_torque`` is zero).
+    ``joint_torque`` is zero). With ``slip_every`` k > 0 every k-th step's state is replayed
+    through ``mj_forward`` for the feet's contact-point speeds (``Trajectory.foot_slip``;
+    ≈ 0.3 ms per sampled env step).
     """
     import dataclasses
 
@@ -365,6 +399,7 @@ def record_batched(
     from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
 
     from t2r.sim.observations import BaseState
+    from t2r.sim.reach import slip_along
 
     core, n = env.core, env.n
     hook = hasattr(env, "set_commands")  # public hook of BatchedLocomotionEnv; else reach into the core
@@ -374,7 +409,7 @@ def record_batched(
         if not hook:
             ranges = dataclasses.replace(core.ranges, resample_steps=10**9, heading_mode=heading is not None)
             core.ranges = core.commands.ranges = ranges
-    keys = ("pos", "vel", "cmd", "qp", "qv", "foot", "r", "terms", "pw", "term", "done")
+    keys = ("pos", "vel", "cmd", "qp", "qv", "foot", "r", "terms", "pw", "term", "done", "fq", "fv")
     rec: dict[str, list[np.ndarray]] = {k: [] for k in keys}
     try:
         td: TensorDictBase = env.reset()
@@ -403,19 +438,27 @@ def record_batched(
                 rec["pw"].append(nxt["joint_power"].reshape(n).numpy().copy())
                 rec["term"].append(nxt["terminated"].reshape(n).numpy().copy())
                 rec["done"].append(nxt["done"].reshape(n).numpy().copy())
+                if slip_every and len(rec["done"]) % slip_every == 0:
+                    rec["fq"].append(qpos.copy())
+                    rec["fv"].append(qvel.copy())
                 td = step_mdp(td)
     finally:
         if hook and commands is not None:
             env.set_commands(None)
         else:
             core.ranges, core.commands.ranges = saved
-    arr = {k: np.stack(v, axis=1) for k, v in rec.items()}  # (N, T, ...)
+    arr = {k: np.stack(v, axis=1) for k, v in rec.items() if v}  # (N, T, ...)
     dt = core.control_dt
     mass = float(np.sum(env.model.body_mass))
     names = list(core.term_names)
     out = []
     for i in range(n):
         t = first_done_index(arr["done"][i])
+        slip = None
+        if "fq" in arr:  # sampled steps k·slip_every − 1 (0-based) before the episode's end
+            slip = np.full((t, len(env.index.foot_body)), np.nan)
+            rows = np.arange(slip_every - 1, t, slip_every)
+            slip[rows] = slip_along(env.model, env.index.foot_body, arr["fq"][i, : rows.size], arr["fv"][i, : rows.size])
         out.append(
             Trajectory(
                 dt=dt,
@@ -431,6 +474,7 @@ def record_batched(
                 terminated=arr["term"][i, :t],
                 mass_kg=mass,
                 joint_power=arr["pw"][i, :t],
+                foot_slip=slip,
             )
         )
     return out
@@ -447,12 +491,14 @@ def locomotion_eval(
     sigma: float = 0.25,
     reach_xy: Sequence[Sequence[float]] | None = None,
     forward_episodes: int = FORWARD_EPISODES,
+    slip_every: int = SLIP_EVERY,
 ) -> dict[str, Any]:
     """The `--json` eval block for a robot: forward test + command-grid tracking error.
 
     ``make_env(n)`` builds a batched env with n envs. Forward test: ``forward_episodes`` envs
     (other reset noise each) at (vx, 0, 0) with heading target 0 for ``seconds`` → means of
-    :func:`summarize` (``falls`` summed). Grid:
+    :func:`summarize` (``falls`` summed; ``foot_slip_mps`` from every ``slip_every``-th step, 0 =
+    not measured). Grid:
     ``grid`` (K, 3) commands (default :func:`command_grid` over the env's command ranges, 3
     levels) held fixed → ``vel_error_mps``, ``mean_vel_error_mps`` (see :func:`summarize_grid`)
     and ``grid_vel_tracking``; ``vel_error_floor_mps`` is
@@ -465,12 +511,13 @@ def locomotion_eval(
     """
     env = make_env(forward_episodes)
     steps = int(round(seconds / env.core.control_dt))
-    fwd = record_batched(env, actor, steps, np.array([vx, 0.0, 0.0]), heading=np.zeros(env.n))
+    fwd = record_batched(env, actor, steps, np.array([vx, 0.0, 0.0]), heading=np.zeros(env.n), slip_every=slip_every)
     rows = [summarize(t, speed_limit=speed_limit, sigma=sigma) for t in fwd]
     out: dict[str, Any] = {}
     for key in ("mean_return", "distance_m", "lateral_m", "vel_tracking", "mean_joint_power_w", "energy_per_m",
                 "cost_of_transport", "gait_hz", "air_time_s", "speed_limit_frac"):
         out[key] = float(np.mean([r[key] for r in rows]))
+    out["foot_slip_mps"] = mean_or_none([r["foot_slip_mps"] for r in rows])
     out["falls"] = int(sum(r["falls"] for r in rows))
     out["contact_fraction"] = [float(v) for v in np.mean([r["contact_fraction"] for r in rows], axis=0)]
     terms = rows[0]["reward_terms"]
@@ -480,7 +527,7 @@ def locomotion_eval(
         rg = env.core.ranges
         grid = command_grid(rg.lin_vel_x, rg.lin_vel_y, rg.ang_vel_yaw, levels=3)
     genv = make_env(len(grid))
-    grid_trajs = record_batched(genv, actor, steps, np.asarray(grid))
+    grid_trajs = record_batched(genv, actor, steps, np.asarray(grid), slip_every=slip_every)
     g = summarize_grid(grid_trajs, speed_limit=speed_limit, sigma=sigma)
     genv.close()
     out["vel_error_mps"] = g["vel_error_mps"]
@@ -491,6 +538,7 @@ def locomotion_eval(
     n_fwd, n_grid = len(rows), len(grid_trajs)
     out["val_mean_return"] = (n_fwd * out["mean_return"] + n_grid * g["mean_return"]) / (n_fwd + n_grid)
     out["grid_falls"] = g["falls"]
+    out["grid_foot_slip_mps"] = g["foot_slip_mps"]
     # what no policy staying inside the velocities this one reached could beat (plus extra known speeds)
     reached = np.array([c["mean_vel_xy"] for c in g["per_command"]] + [list(v) for v in (reach_xy or [])])
     cmds = np.array([c["command"][:2] for c in g["per_command"]])

@@ -98,6 +98,7 @@ class TrainResult:
     checkpoint_path: Path | None = None
     policy_path: Path | None = None
     best_eval: dict[str, Any] | None = None  # with cfg.keep_best: the eval row of the returned policy
+    stopped_early: bool = False  # cfg.patience evaluations in a row found no better policy
 
     @property
     def normalizer_stats(self) -> dict[str, torch.Tensor]:
@@ -310,14 +311,15 @@ def _train(
     n_minibatches = frames_per_batch // mb_size
 
     # ---- training state (restored on resume)
-    st: dict[str, Any] = {"frames": 0, "iteration": 0, "lr": cfg.lr, "wall_s": 0.0, "curve": [], "evals": []}
+    st: dict[str, Any] = {"frames": 0, "iteration": 0, "lr": cfg.lr, "wall_s": 0.0, "curve": [], "evals": [],
+                          "since_best": 0, "stopped_early": False}
     running = torch.zeros(n_envs, dtype=torch.float64)
     ckpt = load_checkpoint(resume_from) if resume_from is not None else None
     if ckpt is not None:
         ac.actor.load_state_dict(ckpt["actor"])
         ac.critic.load_state_dict(ckpt["critic"])
         optimizer.load_state_dict(ckpt["optimizer"])
-        st.update({k: ckpt[k] for k in st})
+        st.update({k: ckpt[k] for k in st if k in ckpt})
         st.update({k: ckpt[k] for k in ("best_score", "best_row", "best_actor") if k in ckpt})
         running = ckpt["running_return"].clone()
         if ckpt.get("env_snapshot") is not None and hasattr(env, "restore_on_reset"):
@@ -326,7 +328,7 @@ def _train(
     remaining = cfg.total_frames - st["frames"]
     if stop_after_frames is not None:
         remaining = min(remaining, stop_after_frames - st["frames"])
-    remaining = max(0, remaining)
+    remaining = 0 if st["stopped_early"] else max(0, remaining)
 
     collector = Collector(
         env,
@@ -374,6 +376,9 @@ def _train(
             if score is not None and (st.get("best_score") is None or score > st["best_score"]):
                 st["best_score"], st["best_row"] = float(score), row
                 st["best_actor"] = {k: v.detach().clone() for k, v in ac.actor.state_dict().items()}
+                st["since_best"] = 0
+            else:
+                st["since_best"] += 1
         return row
 
     if cfg.keep_best and eval_fn is not None and st["frames"] == 0:
@@ -442,8 +447,12 @@ def _train(
             "eval": None,
         }
         last = st["frames"] >= min(cfg.total_frames, stop_after_frames or cfg.total_frames)
-        if eval_fn is not None and not last and _crossed(st["frames"], data.numel(), eval_every):
+        # the final evaluation follows the loop; an interruption still runs the one due now, as
+        # the uninterrupted run does, so that resuming replays the same evaluations
+        if eval_fn is not None and st["frames"] < cfg.total_frames and _crossed(st["frames"], data.numel(), eval_every):
             row["eval"] = run_eval()
+            if cfg.keep_best and cfg.patience and st["since_best"] >= cfg.patience:
+                st["stopped_early"] = last = True  # early stopping: the validation score stopped improving
         st["curve"].append(row)
         if progress is not None and (st["iteration"] % cfg.log_every_iters == 0 or last):
             eta = (cfg.total_frames - st["frames"]) / max(fps, 1e-9)
@@ -461,10 +470,10 @@ def _train(
 
     # ---- end: final checkpoint, policy file, final evaluation
     ckpt_path = policy_path = None
-    finished = st["frames"] >= cfg.total_frames
+    finished = st["frames"] >= cfg.total_frames or st["stopped_early"]
     if ckpt_dir is not None:
         ckpt_path = save_checkpoint(ckpt_dir / CHECKPOINT_NAME, checkpoint_state())
-    if eval_fn is not None and finished:
+    if eval_fn is not None and finished and not st["stopped_early"]:
         final = run_eval()
         if st["curve"]:
             st["curve"][-1]["eval"] = final
@@ -490,6 +499,7 @@ def _train(
         checkpoint_path=ckpt_path,
         policy_path=policy_path,
         best_eval=best_eval,
+        stopped_early=bool(st["stopped_early"]),
     )
 
 

@@ -186,7 +186,8 @@ def _train_and_write(env_fn, cfg: Config, out_dir, eval_fn, progress, extra: dic
             "frames_per_s": round(result.frames_per_s, 1),
             "eval": evaluation,
             "kept": None if result.best_eval is None else {"frames": result.best_eval["frames"],
-                                                           "metric": cfg.ppo.keep_best},
+                                                           "metric": cfg.ppo.keep_best,
+                                                           "stopped_early": result.stopped_early},
             "policy": str(out_dir.resolve() / "policy.pt"),
         }
         metrics = {**summary, "curve": result.curve, "evals": result.evals}

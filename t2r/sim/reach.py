@@ -8,6 +8,9 @@ speed limit), so along a unit direction e no foot can sweep faster than
 upper bound on the speed of any no-slip walk along e (it ignores base rotation, hopping and
 sliding). Comparing it with the speeds the gaits reach tells a kinematic limit (the legs
 cannot go faster) from a dynamic or a search limit (they could, but no gait found does).
+
+:func:`foot_slip_speeds` measures the other side of that assumption in a rollout: how fast the
+feet's contact points slide (a gait that skates instead of stepping).
 """
 
 from __future__ import annotations
@@ -69,3 +72,36 @@ def walk_speed_bound(
     per_foot = foot_sweep_speed(m, index, joint_speed, poses)
     top = per_foot.max(axis=0) if per_foot.size else np.zeros(2)
     return {"x": float(top[0]), "y": float(top[1]), "per_foot": per_foot.round(4).tolist()}
+
+
+def foot_slip_speeds(m: mujoco.MjModel, d: mujoco.MjData, foot_body: Sequence[int]) -> np.ndarray:
+    """Horizontal speed (F,) m/s of each foot's contact points, NaN for a foot not touching anything.
+
+    ``d`` must hold a state after :func:`mujoco.mj_forward` (contacts detected). The speed is the
+    foot's material velocity at the contact position (``J(p) q̇``), the mean over a foot's
+    contacts: 0 for a foot that stands or rolls, the sliding speed for one that skates.
+    """
+    out = np.full(len(foot_body), np.nan)
+    sums, counts = np.zeros(len(foot_body)), np.zeros(len(foot_body))
+    row = {int(b): i for i, b in enumerate(foot_body)}
+    jac = np.zeros((3, m.nv))
+    for c in d.contact[: d.ncon]:
+        for g in (c.geom1, c.geom2):
+            i = row.get(int(m.geom_bodyid[g]))
+            if i is not None:
+                mujoco.mj_jac(m, d, jac, None, c.pos, int(m.geom_bodyid[g]))
+                sums[i] += np.linalg.norm((jac @ d.qvel)[:2])
+                counts[i] += 1
+    np.divide(sums, counts, out=out, where=counts > 0)
+    return out
+
+
+def slip_along(m: mujoco.MjModel, foot_body: Sequence[int], qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
+    """:func:`foot_slip_speeds` for a sequence of states (T, nq), (T, nv) → (T, F)."""
+    d = mujoco.MjData(m)
+    out = np.empty((len(qpos), len(foot_body)))
+    for t, (q, v) in enumerate(zip(qpos, qvel)):
+        d.qpos[:], d.qvel[:] = q, v
+        mujoco.mj_forward(m, d)
+        out[t] = foot_slip_speeds(m, d, foot_body)
+    return out
