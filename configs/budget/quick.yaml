@@ -29,7 +29,7 @@ sim:
     observe_weights: true   # without it one residual serves every gait and PPO breaks the forward one
   rewards:
     lin_vel_progress: 1.0
-    lin_vel_cross: -3.0     # a linear price on crab: the searched gaits crab ~4 cm/s (0.9 m over the 20 s test)
+    lin_vel_cross: -5.0     # a linear price on crab: the searched gaits crab ~4 cm/s (0.9 m over the 20 s test)
 ppo:
   hidden: [128, 128]
   total_frames: 2000000
