@@ -241,6 +241,10 @@ class RewardWeights(Section):
     lin_vel_progress: float = Field(
         0.0, description="speed along the commanded xy direction / commanded speed, clipped to ±1 (dense shaping)"
     )
+    heading_error: float = Field(
+        0.0, description="|heading target − heading| in heading mode, rad (negative weight: a linear price on "
+        "the heading error, which the yaw-rate kernel barely sees)"
+    )
     lin_vel_cross: float = Field(
         0.0, description="speed across the commanded xy direction / commanded speed, clipped to [0, 1] (negative "
         "weight: a linear price on crabbing, which the tracking kernel barely sees)"

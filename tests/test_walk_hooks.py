@@ -61,6 +61,32 @@ def test_lin_vel_cross_hand_computed():
     assert R.lin_vel_cross(ctx).min() >= 0.0  # a price on either side: use a negative weight
 
 
+def test_heading_error_term_hand_computed():
+    err = np.array([0.1, -0.3, 0.0])
+    np.testing.assert_allclose(R.heading_error(_ctx(heading_error=err)), [0.1, 0.3, 0.0])
+    np.testing.assert_allclose(R.heading_error(_ctx()), 0.0)  # no heading mode (fixed yaw-rate commands) → 0
+
+
+@pytest.mark.testdata
+def test_core_reports_the_heading_error_only_in_heading_mode(peer_frog_urdf):
+    from t2r.sim.batched import BatchedLocomotionEnv
+
+    cfg = SimConfig(self_collision=False, rewards={"heading_error": -1.0})
+    env = BatchedLocomotionEnv(peer_frog_urdf, cfg, 2, seed=0)
+    col = list(env.core.term_names).index("heading_error")
+
+    def step_terms(heading):
+        td = env.reset()
+        td["observation"] = env.set_commands(np.array([0.2, 0.0, 0.0]), heading)
+        td.set("action", torch.zeros(2, env.model.nu))
+        return env.step(td)["next", "reward_terms"][:, col].numpy()
+
+    # a heading target 0.5 rad off the spawn heading (0) costs 0.5 rad × weight × dt per step
+    np.testing.assert_allclose(step_terms(np.array([0.5, -0.5])), -0.5 * env.core.control_dt, rtol=0.05)
+    np.testing.assert_allclose(step_terms(None), 0.0)  # fixed yaw-rate commands: no heading to hold
+    env.close()
+
+
 def test_clock_features_offsets_and_obs_dim():
     np.testing.assert_allclose(clock_features(np.array([0.0, 0.25])), [[0.0, 1.0], [1.0, 0.0]], atol=1e-12)
     xy = np.array([[0.05, 0.14], [-0.1, 0.15], [0.06, -0.15], [-0.1, -0.15]])  # FL, RL, FR, RR

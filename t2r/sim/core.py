@@ -19,7 +19,7 @@ from t2r.config import SimConfig
 from t2r.robot.model import SceneIndex
 from t2r.robot.servo import ServoSpec, net_torque, setpoint_ramp
 from t2r.sim.gait_prior import GaitPrior
-from t2r.sim.commands import CommandRanges, CommandState, heading_yaw_command
+from t2r.sim.commands import CommandRanges, CommandState, heading_yaw_command, wrap_to_pi
 from t2r.sim.observations import BaseState, clock_features, compute_observation, policy_obs_dim
 from t2r.sim.rewards import REWARD_TERMS, RewardContext, compute_rewards
 
@@ -230,6 +230,7 @@ class LocomotionCore:
             gait_phase=self.gait_phase(self.episode_step) if self.clock_hz > 0 else None,
             foot_phase_offset=self.foot_phase_offset,
             tracked_vel=tracked,
+            heading_error=wrap_to_pi(self.commands.cmd[:, 3] - state.heading) if self.ranges.heading_mode else None,
         )
         reward, terms = compute_rewards(ctx, self.weights, cfg.only_positive_rewards)
         power = np.sum(np.abs(state.joint_vel * torque), axis=1)

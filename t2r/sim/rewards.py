@@ -41,6 +41,7 @@ class RewardContext:
     gait_phase: np.ndarray | None = None  # (N,) gait-clock phase in cycles (None: no clock)
     foot_phase_offset: np.ndarray | None = None  # (F,) cycles; 0 / 0.5 for the two diagonal pairs
     tracked_vel: np.ndarray | None = None  # (N, 3) vx, vy, yaw rate averaged over the tracking window
+    heading_error: np.ndarray | None = None  # (N,) wrap(heading target − heading), rad (None: no heading mode)
 
     @property
     def track_xy(self) -> np.ndarray:
@@ -161,6 +162,19 @@ def lin_vel_cross(c: RewardContext) -> np.ndarray:
     return np.where(_moving(c), np.clip(across / speed, 0.0, 1.0), 0.0)
 
 
+def heading_error(c: RewardContext) -> np.ndarray:
+    """|wrap(heading* − heading)| (rad) in heading mode, else 0.
+
+    A linear price on the heading error itself (use a negative weight). Heading mode turns the
+    error into a yaw-rate command of 0.5 × error, and the yaw kernel barely notices a miss of
+    that size: a 0.1 rad error asks 0.05 rad/s, which exp(−0.05²/0.25) pays 99 %. Yet 0.1 rad
+    held over a 5.5 m walk is 0.55 m of lateral drift.
+    """
+    if c.heading_error is None:
+        return np.zeros(c.commands.shape[0])
+    return np.abs(c.heading_error)
+
+
 def joint_power(c: RewardContext) -> np.ndarray:
     """Σ|q̇·τ| (W), mechanical power of the servos."""
     return np.sum(np.abs(c.joint_vel * c.torques), axis=1)
@@ -182,6 +196,7 @@ REWARD_TERMS: dict[str, RewardFn] = {
     "gait_phase": gait_phase,
     "lin_vel_progress": lin_vel_progress,
     "lin_vel_cross": lin_vel_cross,
+    "heading_error": heading_error,
 }
 
 
