@@ -24,8 +24,8 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from t2r.config import PPOConfig
 from t2r.errors import InputError
-from t2r.rl.ppo import OBS_KEY, train
 from t2r.rl.evaluate import FORWARD_EPISODES, SLIP_EVERY, mean_or_none
+from t2r.rl.ppo import OBS_KEY, train
 
 #: PPO settings that suit cartpole-swingup on one DMControlEnv (1 env, long rollouts).
 CARTPOLE_PPO = dict(
