@@ -249,6 +249,11 @@ class RewardWeights(Section):
         0.0, description="speed across the commanded xy direction / commanded speed, clipped to [0, 1] (negative "
         "weight: a linear price on crabbing, which the tracking kernel barely sees)"
     )
+    lin_vel_path_cross: float = Field(
+        0.0, description="speed across the world direction of the command (the body command turned by the heading "
+        "error, clipped ±0.15 rad) / commanded speed, in [0, 1] (negative weight: prices crab and heading offset "
+        "together, i.e. the forward test's drift rate)"
+    )
 
 
 class GaitPriorConfig(Section):

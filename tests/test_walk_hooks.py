@@ -61,6 +61,25 @@ def test_lin_vel_cross_hand_computed():
     assert R.lin_vel_cross(ctx).min() >= 0.0  # a price on either side: use a negative weight
 
 
+def test_lin_vel_path_cross_hand_computed():
+    cmd = np.tile([0.3, 0.0, 0.0], (4, 1))
+    straight = np.tile([0.3, 0.0, 0.0], (4, 1))
+    err = np.array([0.1, -0.1, 0.5, 0.0])  # heading target 0.1 rad left / right of the heading; 0.5 → clipped
+    ctx = make_ctx(4, 2, 4, commands=cmd, lin_vel=straight, heading_error=err)
+    # walking straight ahead 0.1 rad off the path: the base leaves it at sin(0.1) of its speed
+    np.testing.assert_allclose(R.lin_vel_path_cross(ctx), np.abs(np.sin([0.1, -0.1, R.PATH_HEADING_CLIP, 0.0])))
+    # a crab that cancels the heading offset walks along the path: no price
+    along = np.array([[0.3 * np.cos(0.1), 0.3 * np.sin(0.1), 0.0]])
+    on_path = make_ctx(1, 2, 4, commands=cmd[:1], lin_vel=along, heading_error=np.array([0.1]))
+    np.testing.assert_allclose(R.lin_vel_path_cross(on_path), [0.0], atol=1e-12)
+    np.testing.assert_allclose(R.lin_vel_cross(on_path), [np.sin(0.1)])  # ... which the body-frame term prices
+    # without heading mode it is the body-frame cross-track term
+    vel = np.array([[0.3, -0.03, 0.0], [0.1, 0.4, 0.0], [0.0, 0.05, 0.0], [0.3, 0.0, 0.0]])
+    cmds = np.array([[0.3, 0.0, 0.0], [0.0, 0.4, 0.0], [0.05, 0.0, 0.0], [0.3, 0.3, 0.0]])
+    plain = make_ctx(4, 2, 4, commands=cmds, lin_vel=vel)
+    np.testing.assert_allclose(R.lin_vel_path_cross(plain), R.lin_vel_cross(plain))
+
+
 def test_heading_error_term_hand_computed():
     err = np.array([0.1, -0.3, 0.0])
     np.testing.assert_allclose(R.heading_error(_ctx(heading_error=err)), [0.1, 0.3, 0.0])

@@ -8,23 +8,30 @@ from __future__ import annotations
 
 import numpy as np
 import trimesh
-from manifold3d import Manifold, Mesh
+import manifold3d
+from manifold3d import Error, Manifold, Mesh
+
+# manifold3d ≥ 4 raises on a mesh that is not a closed 2-manifold; 3.x returns an empty Manifold
+_NOT_MANIFOLD: tuple[type[BaseException], ...] = (
+    (manifold3d.ManifoldError,) if hasattr(manifold3d, "ManifoldError") else ()
+)
 
 
 def to_manifold(mesh: trimesh.Trimesh) -> Manifold:
     """Convert a trimesh to a Manifold (empty Manifold when the mesh is not a closed 2-manifold)."""
-    m = Manifold(
-        Mesh(
-            vert_properties=np.ascontiguousarray(mesh.vertices, dtype=np.float32),
-            tri_verts=np.ascontiguousarray(mesh.faces, dtype=np.uint32),
-        )
+    data = Mesh(
+        vert_properties=np.ascontiguousarray(mesh.vertices, dtype=np.float32),
+        tri_verts=np.ascontiguousarray(mesh.faces, dtype=np.uint32),
     )
-    return m
+    try:
+        return Manifold(data)
+    except _NOT_MANIFOLD:
+        return Manifold()
 
 
 def is_valid(man: Manifold) -> bool:
     """True when the manifold is non-empty and its status is OK."""
-    return (not man.is_empty()) and str(man.status()).endswith("NoError")
+    return (not man.is_empty()) and man.status() == Error.NoError  # (str() of it changed in manifold3d 4)
 
 
 def to_trimesh(man: Manifold) -> trimesh.Trimesh:

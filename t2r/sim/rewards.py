@@ -162,6 +162,32 @@ def lin_vel_cross(c: RewardContext) -> np.ndarray:
     return np.where(_moving(c), np.clip(across / speed, 0.0, 1.0), 0.0)
 
 
+#: rad: the heading error :func:`lin_vel_path_cross` counts at most (beyond it the robot is turning
+#: towards a new target, and walking on while it turns must not be priced as drift)
+PATH_HEADING_CLIP = 0.15
+
+
+def lin_vel_path_cross(c: RewardContext) -> np.ndarray:
+    """Base speed across the *world* direction the command asks for, over the commanded speed, in [0, 1].
+
+    In heading mode the command means "walk at (vx, vy) in the frame of the heading target", so
+    the path runs along the command rotated by the heading error e = wrap(heading* − heading);
+    seen from the body, that direction is R(e)·(vx, vy). This term is :func:`lin_vel_cross`
+    against that direction (e clipped to ±:data:`PATH_HEADING_CLIP`): it prices the crab and the
+    standing heading offset together — exactly the rate at which a forward test drifts sideways
+    — where the yaw-rate kernel cannot see a heading held 0.1 rad off (see
+    :func:`heading_error`). Without heading mode it equals :func:`lin_vel_cross`.
+    """
+    cmd = c.commands[:, :2]
+    if c.heading_error is not None:
+        e = np.clip(c.heading_error, -PATH_HEADING_CLIP, PATH_HEADING_CLIP)
+        cos, sin = np.cos(e), np.sin(e)
+        cmd = np.stack([cos * cmd[:, 0] - sin * cmd[:, 1], sin * cmd[:, 0] + cos * cmd[:, 1]], axis=1)
+    speed = np.maximum(np.linalg.norm(cmd, axis=1), 1e-9)
+    across = np.abs(c.track_xy[:, 0] * cmd[:, 1] - c.track_xy[:, 1] * cmd[:, 0]) / speed
+    return np.where(_moving(c), np.clip(across / speed, 0.0, 1.0), 0.0)
+
+
 def heading_error(c: RewardContext) -> np.ndarray:
     """|wrap(heading* − heading)| (rad) in heading mode, else 0.
 
@@ -196,6 +222,7 @@ REWARD_TERMS: dict[str, RewardFn] = {
     "gait_phase": gait_phase,
     "lin_vel_progress": lin_vel_progress,
     "lin_vel_cross": lin_vel_cross,
+    "lin_vel_path_cross": lin_vel_path_cross,
     "heading_error": heading_error,
 }
 
