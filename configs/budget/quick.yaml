@@ -9,8 +9,9 @@ geometry:
 # training starts from a searched open-loop gait prior (one tested gait per direction, played
 # by the command) and PPO learns a small residual: little noise, a small fixed actor step, a
 # critic warmed up first and then trained at its own fixed lr, and the prior's blend weights in
-# the observation (which gait plays). A linear cross-track penalty teaches the residual to stop
-# the gait's crab. The tracking terms compare the command with the
+# the observation (which gait plays). A linear price on the speed across the commanded path (the
+# command turned into the heading target's frame) teaches the residual to stop the gait's crab
+# and its standing heading offset. The tracking terms compare the command with the
 # stride-averaged velocity; the best policy on the validation episodes (forward test + command
 # grid) is kept.
 sim:
@@ -29,7 +30,9 @@ sim:
     observe_weights: true   # without it one residual serves every gait and PPO breaks the forward one
   rewards:
     lin_vel_progress: 1.0
-    lin_vel_cross: -5.0     # a linear price on crab: the searched gaits crab ~4 cm/s (0.9 m over the 20 s test)
+    lin_vel_path_cross: -5.0  # a linear price on drift: the searched gaits crab ~4 cm/s and hold the heading a
+                              # few degrees off (0.6-1.3 m over the 20 s test); the body-frame lin_vel_cross
+                              # saw the crab only, and its validation return could not tell straight from drifting
 ppo:
   hidden: [128, 128]
   total_frames: 2000000
