@@ -263,3 +263,29 @@ def test_bench_learn_reports_baselines_curve_and_throughput(peer_frog_urdf):
     assert other["ppo"]["seed"] == 1
     assert other["baselines"]["random"] != r["baselines"]["random"]
     assert [c["distance_m"] for c in other["curve"]] != [c["distance_m"] for c in r["curve"]]
+
+
+def test_env_only_drives_the_env_like_an_untrained_policy():
+    """policy_scale: actions are a zero-mean TanhNormal squashed onto the spec (the training's own physics)."""
+    from point_mass_env import PointMassEnv
+
+    from t2r.rl.bench import env_only_frames_per_s
+
+    def recorded(**kw):
+        env, seen = PointMassEnv(64), []
+        step = env.step_and_maybe_reset
+
+        def spy(td):
+            seen.append(td["action"].clone())
+            return step(td)
+
+        env.step_and_maybe_reset = spy
+        fps = env_only_frames_per_s(env, steps=12, seed=0, repeats=2, **kw)
+        return fps, torch.stack(seen)
+
+    fps, small = recorded(policy_scale=0.05)
+    assert fps > 0 and small.shape[0] == 2 + 2 * 12  # warm-up (steps // 6) + repeats × steps
+    expected = float(np.tanh(0.05 * np.random.default_rng(0).standard_normal(200_000)).std())  # spec ±1
+    assert abs(float(small.std()) - expected) < 0.1 * expected and abs(float(small.mean())) < 0.005
+    _, uniform = recorded()
+    assert float(uniform.abs().max()) <= 1.0 and 0.5 < float(uniform.std()) < 0.65  # uniform on ±1: std 0.577

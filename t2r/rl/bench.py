@@ -14,6 +14,7 @@ The swing-up needs a horizon of several seconds: at frame_skip 1 (dt 0.01 s) γ 
 
 from __future__ import annotations
 
+import math
 import time
 from pathlib import Path
 from typing import Any
@@ -170,24 +171,40 @@ class _ConstantActor:
         return td.set("action", a)
 
 
-def env_only_frames_per_s(env, steps: int = 60, seed: int = 0) -> float:
-    """Frames/s of ``env`` driven by ``step_and_maybe_reset`` with uniform random actions (no policy).
+def env_only_frames_per_s(env, steps: int = 60, seed: int = 0, *, policy_scale: float | None = None,
+                          repeats: int = 3) -> float:
+    """Frames/s of ``env`` driven by ``step_and_maybe_reset`` with no policy: best of ``repeats`` runs of ``steps``.
 
     What a collector would get with a free policy: the env-only ceiling of end-to-end training.
+    Actions are uniform over the action spec, or with ``policy_scale`` drawn like an untrained
+    policy's exploration — a TanhNormal of zero mean and that scale squashed onto the spec, as
+    the actor of :mod:`t2r.rl.networks` draws it — so that the physics (how many contacts, how often an
+    env falls and resets) is the training's own. The best of
+    several runs is the ceiling a loaded machine still allows (the other runs lost time to it).
     """
     gen = torch.Generator().manual_seed(seed)
     low = torch.as_tensor(env.action_spec.space.low, dtype=torch.float32)
     high = torch.as_tensor(env.action_spec.space.high, dtype=torch.float32)
-    acts = [low + (high - low) * torch.rand(low.shape, generator=gen) for _ in range(steps)]
+
+    def action() -> torch.Tensor:
+        if policy_scale is None:
+            return low + (high - low) * torch.rand(low.shape, generator=gen)
+        squashed = torch.tanh(policy_scale * torch.randn(low.shape, generator=gen))  # in (−1, 1)
+        return low + (high - low) * (squashed + 1.0) / 2.0
+
     td = env.reset()
-    for a in acts[: max(1, steps // 6)]:  # warm-up
-        td.set("action", a)
+    for _ in range(max(1, steps // 6)):  # warm-up
+        td.set("action", action())
         _, td = env.step_and_maybe_reset(td)
-    t0 = time.perf_counter()
-    for a in acts:
-        td.set("action", a)
-        _, td = env.step_and_maybe_reset(td)
-    return env.batch_size.numel() * steps / (time.perf_counter() - t0)
+    best = 0.0
+    for _ in range(max(1, repeats)):
+        acts = [action() for _ in range(steps)]
+        t0 = time.perf_counter()
+        for a in acts:
+            td.set("action", a)
+            _, td = env.step_and_maybe_reset(td)
+        best = max(best, env.batch_size.numel() * steps / (time.perf_counter() - t0))
+    return best
 
 
 #: the scalar metrics of :func:`forward_test`
@@ -312,7 +329,8 @@ def bench_learn(
     baseline_s = time.perf_counter() - t_start - prior_s
 
     env = BatchedLocomotionEnv(robot_urdf, sim, sim.n_envs, seed=seed, gait_prior=prior)
-    env_fps_before = env_only_frames_per_s(env, env_only_steps, seed)
+    scale = math.exp(ppo.init_log_std)  # the untrained policy's exploration: the training's own physics
+    env_fps_before = env_only_frames_per_s(env, env_only_steps, seed, policy_scale=scale)
     eval_s = [0.0]
     eval_times: list[tuple[int, float]] = []  # (frames, s) of each evaluation
 
@@ -337,7 +355,7 @@ def bench_learn(
     )
     env.close()  # the collector has shut it down; measure env-only again on a fresh one
     after = BatchedLocomotionEnv(robot_urdf, sim, sim.n_envs, seed=seed, gait_prior=prior)
-    env_fps_after = env_only_frames_per_s(after, env_only_steps, seed)
+    env_fps_after = env_only_frames_per_s(after, env_only_steps, seed, policy_scale=scale)
     after.close()
     # the final evaluation runs after the training clock stopped; the earlier ones are inside it
     inside = sum(t for f, t in eval_times if 0 < f < res.frames)
