@@ -328,9 +328,17 @@ def bench_learn(
     probe.close()
     baseline_s = time.perf_counter() - t_start - prior_s
 
-    env = BatchedLocomotionEnv(robot_urdf, sim, sim.n_envs, seed=seed, gait_prior=prior)
     scale = math.exp(ppo.init_log_std)  # the untrained policy's exploration: the training's own physics
-    env_fps_before = env_only_frames_per_s(env, env_only_steps, seed, policy_scale=scale)
+
+    def env_only() -> float:  # on an env of its own, so that measuring leaves the training env untouched
+        probe_env = BatchedLocomotionEnv(robot_urdf, sim, sim.n_envs, seed=seed, gait_prior=prior)
+        try:
+            return env_only_frames_per_s(probe_env, env_only_steps, seed, policy_scale=scale)
+        finally:
+            probe_env.close()
+
+    env_fps_before = env_only()
+    env = BatchedLocomotionEnv(robot_urdf, sim, sim.n_envs, seed=seed, gait_prior=prior)
     eval_s = [0.0]
     eval_times: list[tuple[int, float]] = []  # (frames, s) of each evaluation
 
@@ -353,10 +361,8 @@ def bench_learn(
         env, ppo, seed=seed, eval_fn=eval_fn, eval_every=eval_every, progress=progress, checkpoint_dir=checkpoint_dir,
         policy_extra=prior_policy_meta(prior, sim),
     )
-    env.close()  # the collector has shut it down; measure env-only again on a fresh one
-    after = BatchedLocomotionEnv(robot_urdf, sim, sim.n_envs, seed=seed, gait_prior=prior)
-    env_fps_after = env_only_frames_per_s(after, env_only_steps, seed, policy_scale=scale)
-    after.close()
+    env.close()
+    env_fps_after = env_only()
     # the final evaluation runs after the training clock stopped; the earlier ones are inside it
     inside = sum(t for f, t in eval_times if 0 < f < res.frames)
     pre = sum(t for f, t in eval_times if f == 0)  # ppo.keep_best's frame-0 evaluation, before the clock
