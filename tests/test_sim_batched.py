@@ -35,8 +35,11 @@ def test_check_env_specs(env4, peer_frog_urdf):
 
 def test_partial_reset(env4):
     td = env4.reset()
+    busy = env4.busy_s
+    assert busy > 0  # the env clocks its own reset and step time (bench learn's env share of training)
     for _ in range(5):
         td = env4.step(_act(np.random.default_rng(0).uniform(-1, 1, (4, 8))))["next"]
+    assert env4.busy_s > busy
     qpos, _ = env4.qpos_qvel()
     before = qpos.copy()
     mask = torch.tensor([[False], [True], [False], [False]])

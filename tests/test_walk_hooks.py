@@ -251,6 +251,7 @@ def test_bench_learn_reports_baselines_curve_and_throughput(peer_frog_urdf):
     assert [c["frames"] for c in r["curve"]] == [64, 128] and r["throughput"]["frames"] == 128
     t = r["throughput"]
     assert t["end_to_end_frames_per_s"] > 0 and t["env_only_frames_per_s"] > 0 and t["ratio"] > 0
+    assert 0 < t["env_share_of_training"] < 1  # the training env's own step/reset time, within the training clock
     assert set(r["goals"]) >= {"forward_distance_m", "no_falls", "contact_fraction"}
     assert r["first_5m"] is None or r["first_5m"]["frames"] in (64, 128)
     # the peer frog's legs could sweep faster than the grid's largest command: kinematics do not cap tracking

@@ -361,6 +361,7 @@ def bench_learn(
         env, ppo, seed=seed, eval_fn=eval_fn, eval_every=eval_every, progress=progress, checkpoint_dir=checkpoint_dir,
         policy_extra=prior_policy_meta(prior, sim),
     )
+    env_busy_s = env.busy_s  # the training env's own step/reset time (evaluations run on envs of their own)
     env.close()
     env_fps_after = env_only()
     # the final evaluation runs after the training clock stopped; the earlier ones are inside it
@@ -420,6 +421,9 @@ def bench_learn(
             "env_only_frames_per_s": env_fps,
             "env_only_before_after": [env_fps_before, env_fps_after],
             "ratio": e2e / env_fps,
+            # the same comparison inside training, free of the machine's load changing between
+            # measurements: the share of the training clock spent in the env's step and reset
+            "env_share_of_training": env_busy_s / train_s if train_s > 0 else float("nan"),
         },
         "sim": sim.model_dump(mode="json"),
         "ppo": ppo.model_dump(mode="json"),

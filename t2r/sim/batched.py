@@ -21,6 +21,7 @@ reported with ``terminated=True``, reward 0 and ``unstable=True``, and counted i
 from __future__ import annotations
 
 import dataclasses
+import time
 from collections.abc import Callable
 from pathlib import Path
 
@@ -67,6 +68,8 @@ class BatchedLocomotionEnv(EnvBase):
         n = int(n_envs or cfg.n_envs)
         super().__init__(batch_size=torch.Size([n]), device=device)
         self.cfg, self.n = cfg, n
+        #: wall-clock seconds spent inside this env's step and reset (what the env costs a trainer)
+        self.busy_s = 0.0
         # curriculum hook: called with (ids, final qpos of those envs) before they are reset
         self.reset_callback = reset_callback
         self._dtype = dtype
@@ -147,6 +150,13 @@ class BatchedLocomotionEnv(EnvBase):
         self._truncated[ids] = False
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
+        t0 = time.perf_counter()
+        try:
+            return self._reset_now(tensordict)
+        finally:
+            self.busy_s += time.perf_counter() - t0
+
+    def _reset_now(self, tensordict: TensorDictBase | None) -> TensorDictBase:
         mask = None if tensordict is None else tensordict.get("_reset", None)
         if mask is None:
             ids = np.arange(self.n)
@@ -187,6 +197,13 @@ class BatchedLocomotionEnv(EnvBase):
         )
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        t0 = time.perf_counter()
+        try:
+            return self._step_now(tensordict)
+        finally:
+            self.busy_s += time.perf_counter() - t0
+
+    def _step_now(self, tensordict: TensorDictBase) -> TensorDictBase:
         actions = tensordict.get("action").detach().cpu().numpy().astype(np.float64, copy=False)
         ctrl = self.core.controls(actions)
         if self.record_controls is not None:
