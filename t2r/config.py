@@ -273,9 +273,8 @@ class GaitPriorConfig(Section):
     population: int = Field(96, ge=4, description="candidate patterns per direction and round")
     rounds: int = Field(5, ge=1, description="search rounds (the first samples at random)")
     elite_frac: float = Field(0.125, gt=0, le=0.5)
-    episode_s: float = Field(5.0, gt=0, description="open-loop test length per candidate, s (at 3 s, i.e. 2 s "
-                             "measured after the warm-up, lucky candidates win: the procedural frog's x+ gait "
-                             "validated at 0.04 m/s instead of 0.28)")
+    episode_s: float = Field(3.0, gt=0, description="open-loop test length per candidate, s (5 s finds the procedural "
+                             "frog a far better prior, but PPO then drifts on the peer frog's; see the README)")
     warmup_s: float = Field(1.0, ge=0, description="speed is measured after this transient, s")
     amp_max: float = Field(1.0, gt=0, description="joint oscillation amplitude bound, rad")
     bias_max: float = Field(0.5, ge=0, description="joint offset bound around the default pose, rad")
