@@ -156,7 +156,11 @@ def lin_vel_cross(c: RewardContext) -> np.ndarray:
     too little for the exponential tracking kernel to notice, but half a metre of drift over a
     20 s test — still pays for it.
     """
-    cmd = c.commands[:, :2]
+    return _across_fraction(c, c.commands[:, :2])
+
+
+def _across_fraction(c: RewardContext, cmd: np.ndarray) -> np.ndarray:
+    """|track_xy × ĉmd| / ‖cmd‖ clipped to [0, 1]; 0 when the xy command is (near) zero."""
     speed = np.maximum(np.linalg.norm(cmd, axis=1), 1e-9)
     across = np.abs(c.track_xy[:, 0] * cmd[:, 1] - c.track_xy[:, 1] * cmd[:, 0]) / speed
     return np.where(_moving(c), np.clip(across / speed, 0.0, 1.0), 0.0)
@@ -183,9 +187,7 @@ def lin_vel_path_cross(c: RewardContext) -> np.ndarray:
         e = np.clip(c.heading_error, -PATH_HEADING_CLIP, PATH_HEADING_CLIP)
         cos, sin = np.cos(e), np.sin(e)
         cmd = np.stack([cos * cmd[:, 0] - sin * cmd[:, 1], sin * cmd[:, 0] + cos * cmd[:, 1]], axis=1)
-    speed = np.maximum(np.linalg.norm(cmd, axis=1), 1e-9)
-    across = np.abs(c.track_xy[:, 0] * cmd[:, 1] - c.track_xy[:, 1] * cmd[:, 0]) / speed
-    return np.where(_moving(c), np.clip(across / speed, 0.0, 1.0), 0.0)
+    return _across_fraction(c, cmd)
 
 
 def heading_error(c: RewardContext) -> np.ndarray:
