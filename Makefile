@@ -13,7 +13,7 @@ $(BIN)/python:
 
 # Installs everything from project files. The CPU torch wheel goes first so that no other
 # package pulls a multi-GB CUDA build.
-$(VENV)/.installed: pyproject.toml infra/setup.sh | $(BIN)/python
+$(VENV)/.installed: pyproject.toml infra/setup.sh infra/constraints.txt | $(BIN)/python
 	bash infra/setup.sh $(VENV)
 	touch $@
 

@@ -2,7 +2,8 @@
 # Set up the project's virtual environment from project files only.
 #   bash infra/setup.sh [VENV]      (default .venv)
 # 1. CPU torch wheel first (torch==2.13.0 comes from local disk; an unpinned torch would
-#    pull a multi-GB CUDA build). 2. The package with its test extra, editable.
+#    pull a multi-GB CUDA build). 2. The package with its test extra, editable, within the
+#    versions of infra/constraints.txt.
 # 3. System tools the tests use (ROS urdfdom's check_urdf), best effort.
 set -euo pipefail
 VENV="${1:-.venv}"
@@ -10,7 +11,8 @@ VENV="${1:-.venv}"
 PIP="$VENV/bin/python -m pip"
 $PIP install -q --upgrade pip
 $PIP install -q "torch==2.13.0"
-$PIP install -q -e ".[test]"
+# within the versions the suite and benchmarks were measured with (infra/constraints.txt)
+$PIP install -q -c "$(dirname "$0")/constraints.txt" -e ".[test]"
 if ! command -v check_urdf >/dev/null 2>&1; then
   if command -v apt-get >/dev/null 2>&1 && [[ $(id -u) == 0 ]]; then
     (apt-get update -qq && apt-get install -y -qq liburdfdom-tools) >/dev/null 2>&1 \
