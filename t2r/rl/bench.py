@@ -178,9 +178,9 @@ def env_only_frames_per_s(env, steps: int = 60, seed: int = 0, *, policy_scale: 
     What a collector would get with a free policy: the env-only ceiling of end-to-end training.
     Actions are uniform over the action spec, or with ``policy_scale`` drawn like an untrained
     policy's exploration — a TanhNormal of zero mean and that scale squashed onto the spec, as
-    the actor of :mod:`t2r.rl.networks` draws it — so that the physics (how many contacts, how often an
-    env falls and resets) is the training's own. The best of
-    several runs is the ceiling a loaded machine still allows (the other runs lost time to it).
+    the actor of :mod:`t2r.rl.networks` draws it — so that the physics (how many contacts, how
+    often an env falls and resets) is the training's own. The best of several runs is the
+    ceiling a loaded machine still allows (the other runs lost time to it).
     """
     gen = torch.Generator().manual_seed(seed)
     low = torch.as_tensor(env.action_spec.space.low, dtype=torch.float32)
