@@ -272,6 +272,8 @@ class GaitPriorConfig(Section):
     )
     population: int = Field(96, ge=4, description="candidate patterns per direction and round")
     rounds: int = Field(5, ge=1, description="search rounds (the first samples at random)")
+    replicas: int = Field(1, ge=1, description="envs that play each candidate in the search rounds (other reset "
+                          "noise each; the score is their mean): population / replicas distinct candidates")
     elite_frac: float = Field(0.125, gt=0, le=0.5)
     episode_s: float = Field(3.0, gt=0, description="open-loop test length per candidate, s (5 s finds the procedural "
                              "frog a far better prior, but PPO then drifts on the peer frog's; see the README)")

@@ -181,6 +181,34 @@ def test_search_finds_a_forward_gait(peer_frog_urdf):
 
 
 @pytest.mark.testdata
+def test_replicated_candidates_play_in_groups(peer_frog_urdf, monkeypatch):
+    """sim.gait_prior.replicas=R: each candidate fills R consecutive envs in every search round."""
+    import t2r.sim.gait_search as gs
+
+    played = []
+    real_play = gs._play
+
+    def spy(env, amp, phase, bias, *rest):
+        played.append((amp.copy(), phase.copy(), bias.copy()))
+        return real_play(env, amp, phase, bias, *rest)
+
+    monkeypatch.setattr(gs, "_play", spy)
+    over = ["sim.gait_clock_hz=1.5", "sim.gait_prior.enabled=true", "sim.gait_prior.directions=[x+]",
+            "sim.gait_prior.mirror=[]", "sim.gait_prior.population=12", "sim.gait_prior.rounds=2",
+            "sim.gait_prior.episode_s=0.5", "sim.gait_prior.warmup_s=0.1", "sim.gait_prior.validate_s=0.5",
+            "sim.gait_prior.validate_top=2", "sim.self_collision=false"]
+    prior, _ = search_gait_prior(peer_frog_urdf, load_config(["smoke"], None, over + ["sim.gait_prior.replicas=3"]).sim)
+    assert set(prior.patterns) == {"x+"}
+    for amp, phase, bias in played[:2]:  # the two search rounds: 4 candidates × 3 envs
+        for arr in (amp, phase, bias):
+            groups = arr.reshape(4, 3, -1)
+            np.testing.assert_array_equal(groups, np.repeat(groups[:, :1], 3, axis=1))
+        assert len(np.unique(amp, axis=0)) == 4
+    with pytest.raises(ValueError, match="multiple of replicas"):
+        search_gait_prior(peer_frog_urdf, load_config(["smoke"], None, over + ["sim.gait_prior.replicas=5"]).sim)
+
+
+@pytest.mark.testdata
 def test_search_measures_the_steering_gain(peer_frog_urdf):
     from t2r.sim.batched import BatchedLocomotionEnv
     from t2r.sim.gait_search import _calibrate_steering
