@@ -254,6 +254,10 @@ class RewardWeights(Section):
         "error, clipped ±0.15 rad) / commanded speed, in [0, 1] (negative weight: prices crab and heading offset "
         "together, i.e. the forward test's drift rate)"
     )
+    lin_vel_path_progress: float = Field(
+        0.0, description="speed along the world direction of the command (the body command turned by the full "
+        "heading error) / commanded speed, clipped to ±1 (lin_vel_progress along the path: turning away costs)"
+    )
 
 
 class GaitPriorConfig(Section):

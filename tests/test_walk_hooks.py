@@ -80,6 +80,17 @@ def test_lin_vel_path_cross_hand_computed():
     np.testing.assert_allclose(R.lin_vel_path_cross(plain), R.lin_vel_cross(plain))
 
 
+def test_lin_vel_path_progress_hand_computed():
+    cmd = np.tile([0.3, 0.0, 0.0], (3, 1))
+    straight = np.tile([0.3, 0.0, 0.0], (3, 1))
+    err = np.array([0.0, 0.5, np.pi / 2])  # on the path; 0.5 rad off (not clipped); at right angles
+    ctx = make_ctx(3, 2, 4, commands=cmd, lin_vel=straight, heading_error=err)
+    np.testing.assert_allclose(R.lin_vel_path_progress(ctx), [1.0, np.cos(0.5), 0.0], atol=1e-12)
+    np.testing.assert_allclose(R.lin_vel_progress(ctx), 1.0)  # the body-frame term pays all three in full
+    plain = make_ctx(3, 2, 4, commands=cmd, lin_vel=straight * 0.5)  # no heading mode: the body-frame term
+    np.testing.assert_allclose(R.lin_vel_path_progress(plain), R.lin_vel_progress(plain))
+
+
 def test_heading_error_term_hand_computed():
     err = np.array([0.1, -0.3, 0.0])
     np.testing.assert_allclose(R.heading_error(_ctx(heading_error=err)), [0.1, 0.3, 0.0])

@@ -182,12 +182,37 @@ def lin_vel_path_cross(c: RewardContext) -> np.ndarray:
     — where the yaw-rate kernel cannot see a heading held 0.1 rad off (see
     :func:`heading_error`). Without heading mode it equals :func:`lin_vel_cross`.
     """
+    return _across_fraction(c, _path_command(c, PATH_HEADING_CLIP))
+
+
+def _path_command(c: RewardContext, clip: float | None) -> np.ndarray:
+    """(N, 2) the xy command seen from the body along the heading target's frame: R(e)·(vx, vy).
+
+    e = wrap(heading* − heading), clipped to ±``clip`` (None: unclipped); the body command
+    itself without heading mode.
+    """
     cmd = c.commands[:, :2]
-    if c.heading_error is not None:
-        e = np.clip(c.heading_error, -PATH_HEADING_CLIP, PATH_HEADING_CLIP)
-        cos, sin = np.cos(e), np.sin(e)
-        cmd = np.stack([cos * cmd[:, 0] - sin * cmd[:, 1], sin * cmd[:, 0] + cos * cmd[:, 1]], axis=1)
-    return _across_fraction(c, cmd)
+    if c.heading_error is None:
+        return cmd
+    e = c.heading_error if clip is None else np.clip(c.heading_error, -clip, clip)
+    cos, sin = np.cos(e), np.sin(e)
+    return np.stack([cos * cmd[:, 0] - sin * cmd[:, 1], sin * cmd[:, 0] + cos * cmd[:, 1]], axis=1)
+
+
+def lin_vel_path_progress(c: RewardContext) -> np.ndarray:
+    """Base speed along the *world* path the command asks for, over the commanded speed, in [−1, 1].
+
+    :func:`lin_vel_progress` against the command turned by the full heading error (see
+    :func:`lin_vel_path_cross`): a robot that walks its body-frame command while its heading
+    wanders is paid only for the part of its speed that follows the path (cos e), so turning
+    away from the heading target costs progress. Without heading mode it equals
+    :func:`lin_vel_progress`.
+    """
+    cmd = _path_command(c, None)
+    speed = np.linalg.norm(cmd, axis=1)
+    safe = np.maximum(speed, 1e-9)
+    along = np.sum(c.track_xy * cmd, axis=1) / safe
+    return np.where(_moving(c), np.clip(along / safe, -1.0, 1.0), 0.0)
 
 
 def heading_error(c: RewardContext) -> np.ndarray:
@@ -225,6 +250,7 @@ REWARD_TERMS: dict[str, RewardFn] = {
     "lin_vel_progress": lin_vel_progress,
     "lin_vel_cross": lin_vel_cross,
     "lin_vel_path_cross": lin_vel_path_cross,
+    "lin_vel_path_progress": lin_vel_path_progress,
     "heading_error": heading_error,
 }
 
