@@ -181,9 +181,9 @@ def search_gait_prior(
     # one slot of k_pop candidates per direction, and a second, mirror-symmetric one per mirrored direction
     slots = [(d, False) for d in dirs] + [(d, True) for d in dirs if mirror_map is not None and d in gp.mirror]
     k_pop = gp.population
-    reps_r = gp.replicas  # envs per candidate in the search rounds
-    if k_pop % reps_r:
-        raise ValueError(f"sim.gait_prior.population ({k_pop}) must be a multiple of replicas ({reps_r})")
+    per_candidate = gp.replicas  # envs that play each candidate in the search rounds
+    if k_pop % per_candidate:
+        raise ValueError(f"sim.gait_prior.population ({k_pop}) must be a multiple of replicas ({per_candidate})")
     n = k_pop * len(slots)
     env = BatchedLocomotionEnv(robot_urdf, sim, n, seed=gp.seed, nthreads=sim.nthreads)
     nu = env.model.nu
@@ -200,7 +200,7 @@ def search_gait_prior(
                                rng_sym.uniform(lo, hi, (n - n_free, *shape_tail))])
 
     amp, phase, bias = draw((nu,), 0.0, gp.amp_max), draw((nu,), 0.0, 1.0), draw((nu,), -gp.bias_max, gp.bias_max)
-    leader = np.arange(n) - np.arange(n) % reps_r  # the row whose candidate each env plays
+    leader = np.arange(n) - np.arange(n) % per_candidate  # the row whose candidate each env plays
     amp, phase, bias = amp[leader], phase[leader], bias[leader]
     # symmetric slots: the right legs follow the left ones at a lag of 0 or ½ cycle (kept by mutation)
     sym_rows = np.repeat([sym for _, sym in slots], k_pop).astype(bool)
@@ -216,7 +216,7 @@ def search_gait_prior(
     symmetrize(np.arange(n))
     history: list[SearchRound] = []
     t0 = time.perf_counter()
-    n_groups = k_pop // reps_r  # distinct candidates per slot
+    n_groups = k_pop // per_candidate  # distinct candidates per slot
     n_elite = max(2, int(round(gp.elite_frac * n_groups)))
     env_steps = 0
 
@@ -234,9 +234,9 @@ def search_gait_prior(
             score[sl], speed[sl] = direction_scores(name, disp[sl], dyaw[sl], (steps - warm) * dt, lever,
                                                     gp.drift_weight)
         score[fell] = _FELL
-        if reps_r > 1:  # a candidate's score and speed: the mean over the envs that play it
-            score = np.repeat(score.reshape(-1, reps_r).mean(axis=1), reps_r)
-            speed = np.repeat(speed.reshape(-1, reps_r).mean(axis=1), reps_r)
+        if per_candidate > 1:  # a candidate's score and speed: the mean over the envs that play it
+            score = np.repeat(score.reshape(-1, per_candidate).mean(axis=1), per_candidate)
+            speed = np.repeat(speed.reshape(-1, per_candidate).mean(axis=1), per_candidate)
         return score, speed
 
     def best_per_direction(score: np.ndarray) -> dict[str, int]:
@@ -263,25 +263,25 @@ def search_gait_prior(
         step = _SHRINK**rnd
         for k in range(len(slots)):
             base, r = k * k_pop, slot_rng[k]
-            leaders = base + np.arange(0, k_pop, reps_r)
+            leaders = base + np.arange(0, k_pop, per_candidate)
             elite = leaders[np.argsort(-score[leaders])[:n_elite]]
             parents = elite[r.integers(0, n_elite, n_groups - n_elite)]
             m = n_groups - n_elite
             new_amp = amp[parents] + r.normal(0, _MUTATION[0] * gp.amp_max * step, (m, nu))
             new_bias = bias[parents] + r.normal(0, _MUTATION[1] * max(gp.bias_max, 1e-9) * step, (m, nu))
             new_phase = phase[parents] + r.normal(0, _MUTATION[2] * step, (m, nu))
-            # every candidate fills reps_r consecutive rows: elites first, then the mutated kids
-            head = slice(base, base + n_elite * reps_r)
-            kids = slice(base + n_elite * reps_r, base + k_pop)
-            new_lag = np.repeat(lag[parents], reps_r)
-            src = np.repeat(elite, reps_r)
+            # every candidate fills per_candidate consecutive rows: elites first, then the mutated kids
+            head = slice(base, base + n_elite * per_candidate)
+            kids = slice(base + n_elite * per_candidate, base + k_pop)
+            new_lag = np.repeat(lag[parents], per_candidate)
+            src = np.repeat(elite, per_candidate)
             amp[head], bias[head], phase[head] = amp[src].copy(), bias[src].copy(), phase[src].copy()
             lag[head] = lag[src]
-            amp[kids] = np.repeat(np.clip(new_amp, 0.0, gp.amp_max), reps_r, axis=0)
-            bias[kids] = np.repeat(np.clip(new_bias, -gp.bias_max, gp.bias_max), reps_r, axis=0)
-            phase[kids] = np.repeat(np.mod(new_phase, 1.0), reps_r, axis=0)
+            amp[kids] = np.repeat(np.clip(new_amp, 0.0, gp.amp_max), per_candidate, axis=0)
+            bias[kids] = np.repeat(np.clip(new_bias, -gp.bias_max, gp.bias_max), per_candidate, axis=0)
+            phase[kids] = np.repeat(np.mod(new_phase, 1.0), per_candidate, axis=0)
             lag[kids] = new_lag
-            symmetrize(np.arange(base + n_elite * reps_r, base + k_pop))
+            symmetrize(np.arange(base + n_elite * per_candidate, base + k_pop))
 
     # validation: the top candidates of each direction, each replayed by several envs (other reset
     # noise) for validate_s; the best mean score wins and its mean speed is the pattern's speed
@@ -290,7 +290,7 @@ def search_gait_prior(
     owner = np.empty(n, dtype=np.int64)
     for k in range(len(slots)):
         base = k * k_pop
-        leaders = base + np.arange(0, k_pop, reps_r)
+        leaders = base + np.arange(0, k_pop, per_candidate)
         top = leaders[np.argsort(-score[leaders])[:n_val]]
         rows = base + np.arange(k_pop)
         owner[rows] = np.concatenate([np.repeat(top, reps), np.full(k_pop - n_val * reps, top[0])])

@@ -141,9 +141,12 @@ def lin_vel_progress(c: RewardContext) -> np.ndarray:
     kernel it pays for the first centimetres per second of progress; the cap at 1 leaves
     nothing to gain from overshooting the command.
     """
-    cmd = c.commands[:, :2]
-    speed = np.linalg.norm(cmd, axis=1)
-    safe = np.maximum(speed, 1e-9)
+    return _along_fraction(c, c.commands[:, :2])
+
+
+def _along_fraction(c: RewardContext, cmd: np.ndarray) -> np.ndarray:
+    """(track_xy · ĉmd) / ‖cmd‖ clipped to [−1, 1]; 0 when the xy command is (near) zero."""
+    safe = np.maximum(np.linalg.norm(cmd, axis=1), 1e-9)
     along = np.sum(c.track_xy * cmd, axis=1) / safe
     return np.where(_moving(c), np.clip(along / safe, -1.0, 1.0), 0.0)
 
@@ -208,11 +211,7 @@ def lin_vel_path_progress(c: RewardContext) -> np.ndarray:
     away from the heading target costs progress. Without heading mode it equals
     :func:`lin_vel_progress`.
     """
-    cmd = _path_command(c, None)
-    speed = np.linalg.norm(cmd, axis=1)
-    safe = np.maximum(speed, 1e-9)
-    along = np.sum(c.track_xy * cmd, axis=1) / safe
-    return np.where(_moving(c), np.clip(along / safe, -1.0, 1.0), 0.0)
+    return _along_fraction(c, _path_command(c, None))
 
 
 def heading_error(c: RewardContext) -> np.ndarray:
