@@ -208,6 +208,68 @@ def test_replicated_candidates_play_in_groups(peer_frog_urdf, monkeypatch):
         search_gait_prior(peer_frog_urdf, load_config(["smoke"], None, over + ["sim.gait_prior.replicas=5"]).sim)
 
 
+def test_a_slow_forward_gait_restarts_the_search_with_longer_episodes(monkeypatch):
+    """restart_below_mps: a too-slow restart_on pattern → a second search at restart_episode_s;
+    each direction keeps the pattern whose validation scored better."""
+    import t2r.sim.gait_search as gs
+
+    calls = []
+
+    def fake_search(urdf, sim, progress):
+        gp = sim.gait_prior
+        calls.append(gp.episode_s)
+        first = gp.episode_s == 3.0
+        # first search: a slow x+ (0.04 m/s) but a good x-; the restart: a good x+ and a worse x-
+        speeds = {"x+": 0.04, "x-": 0.2} if first else {"x+": 0.26, "x-": 0.1}
+        scores = {"x+": 0.01, "x-": 0.18} if first else {"x+": 0.22, "x-": 0.05}
+        pats = {d: _pattern(speed=v, amp=0.3 if first else 0.6) for d, v in speeds.items()}
+        meta = {"env_steps": 100 if first else 150, "wall_s": 1.0 if first else 2.0, "mirror": {"first": first}}
+        rounds = [gs.SearchRound(gp.rounds, scores, speeds, meta["env_steps"], meta["wall_s"])]
+        return GaitPrior(1.8, pats, meta=meta), rounds
+
+    monkeypatch.setattr(gs, "_search_once", fake_search)
+    sim = SimConfig().model_copy(deep=True)
+    sim.gait_prior.directions = ["x+", "x-"]
+    prior, rounds = gs.search_gait_prior("robot.urdf", sim)  # restart off by default
+    assert calls == [3.0] and prior.patterns["x+"].speed == 0.04 and "restart" not in prior.meta
+    sim.gait_prior.restart_below_mps = 0.15
+    calls.clear()
+    prior, rounds = gs.search_gait_prior("robot.urdf", sim)
+    assert calls == [3.0, 5.0] and len(rounds) == 2 and [r.restart for r in rounds] == [False, True]
+    from t2r.rl.runner import GaitSearchProgress
+
+    assert str(GaitSearchProgress(1, 5, {"x+": 0.26}, 3.0, True)) == "gait search restart round 1/5 (3 s): best x+ 0.26"
+    assert prior.patterns["x+"].speed == 0.26 and prior.patterns["x+"].amp[0] == 0.6  # the restart's
+    assert prior.patterns["x-"].speed == 0.2 and prior.patterns["x-"].amp[0] == 0.3  # the first search's
+    r = prior.meta["restart"]
+    assert r["kept"] == {"x+": "restart", "x-": "first"} and r["episode_s"] == 5.0
+    assert r["validation_score"]["x-"] == {"first": 0.18, "restart": 0.05} and "0.040 m/s" in r["reason"]
+    assert prior.meta["env_steps"] == 250 and prior.meta["wall_s"] == 3.0 and prior.freq_hz == 1.8
+    sim.gait_prior.restart_below_mps = 0.04  # not slower than the bar: no restart
+    calls.clear()
+    gs.search_gait_prior("robot.urdf", sim)
+    assert calls == [3.0]
+
+
+@pytest.mark.testdata
+def test_restart_plays_the_longer_episodes(peer_frog_urdf, monkeypatch):
+    """The restart really searches again, with restart_episode_s episodes (a real tiny search)."""
+    import t2r.sim.gait_search as gs
+
+    steps = []
+    real_play = gs._play
+    monkeypatch.setattr(gs, "_play", lambda env, a, p, b, sim, n, warm: steps.append(n) or real_play(env, a, p, b, sim, n, warm))
+    cfg = load_config(["smoke"], None, [*TINY_SEARCH, "sim.gait_prior.directions=[x+]", "sim.gait_prior.mirror=[]",
+                                        "sim.gait_prior.restart_below_mps=100", "sim.gait_prior.restart_episode_s=1.0"]).sim
+    seen = []
+    prior, rounds = search_gait_prior(peer_frog_urdf, cfg, progress=seen.append)
+    assert [r.restart for r in seen] == [False, False, True, True] and rounds == seen
+    # first search: 1 round of 0.5 s + 0.5 s validation; the restart: 1 round of 1 s + 0.5 s validation
+    assert steps == [25, 25, 50, 25] and len(rounds) == 4
+    assert prior.meta["env_steps"] == 4 * (25 + 25 + 50 + 25)
+    assert prior.meta["restart"]["kept"]["x+"] in ("first", "restart")
+
+
 @pytest.mark.testdata
 def test_search_measures_the_steering_gain(peer_frog_urdf):
     from t2r.sim.batched import BatchedLocomotionEnv

@@ -102,7 +102,7 @@ def gait_prior_for(urdf: str | Path, sim, progress: Callable | None = None):
 
     def report(r):
         if progress is not None:
-            progress(GaitSearchProgress(r.round + 1, sim.gait_prior.rounds, r.best_speed, r.wall_s))
+            progress(GaitSearchProgress(r.round + 1, sim.gait_prior.rounds, r.best_speed, r.wall_s, r.restart))
 
     prior, _ = search_gait_prior(urdf, sim, progress=report)
     return prior
@@ -124,11 +124,13 @@ class GaitSearchProgress:
     rounds: int
     best_speed: dict[str, float]
     wall_s: float
+    restart: bool = False  # a round of the restarted (longer-episode) search
 
     def __str__(self) -> str:
         speeds = " ".join(f"{k} {v:.2f}" for k, v in self.best_speed.items())
         step = f"round {self.round}/{self.rounds}" if self.round <= self.rounds else "validation"
-        return f"gait search {step} ({self.wall_s:.0f} s): best {speeds}"
+        what = "gait search restart" if self.restart else "gait search"
+        return f"{what} {step} ({self.wall_s:.0f} s): best {speeds}"
 
 
 def train_dmc(name: str, frames: int, cfg: Config, out_dir: str | Path, frame_skip: int = 4,

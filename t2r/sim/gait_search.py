@@ -58,6 +58,7 @@ class SearchRound:
     best_speed: dict[str, float]
     env_steps: int
     wall_s: float
+    restart: bool = False  # a round of the restarted search (see search_gait_prior)
 
 
 def direction_scores(
@@ -162,7 +163,48 @@ def search_gait_prior(
     *,
     progress: Callable[[SearchRound], None] | None = None,
 ) -> tuple[GaitPrior, list[SearchRound]]:
-    """Search one pattern per ``sim.gait_prior.directions`` at ``sim.gait_clock_hz``; returns (prior, rounds)."""
+    """Search one pattern per ``sim.gait_prior.directions`` at ``sim.gait_clock_hz``; returns (prior, rounds).
+
+    With ``sim.gait_prior.restart_below_mps`` > 0, a search whose ``restart_on`` pattern validates
+    slower than that runs once more with ``restart_episode_s`` candidate episodes (a restart, as
+    in restart strategies of CMA-ES: the short episodes were too noisy for this robot), and each
+    direction keeps the pattern of the two with the better validation score (both validated
+    alike, so the scores compare). ``meta["restart"]`` says why and which search each kept
+    pattern comes from; the rounds of both searches are returned, the restart's after the first's.
+    """
+    gp = sim.gait_prior
+    prior, history = _search_once(robot_urdf, sim, progress)
+    slow = prior.patterns.get(gp.restart_on)
+    if gp.restart_below_mps <= 0 or slow is None or slow.speed >= gp.restart_below_mps:
+        return prior, history
+    longer = sim.model_copy(update={"gait_prior": gp.model_copy(update={"episode_s": gp.restart_episode_s})})
+    def tagged(r: SearchRound) -> None:
+        if progress is not None:
+            progress(dataclasses.replace(r, restart=True))
+
+    again, history2 = _search_once(robot_urdf, longer, tagged)
+    history2 = [dataclasses.replace(r, restart=True) for r in history2]
+    first_score, again_score = history[-1].best_score, history2[-1].best_score
+    kept = {d: "restart" if again_score[d] > first_score[d] else "first" for d in prior.patterns}
+    patterns = {d: (again if kept[d] == "restart" else prior).patterns[d] for d in prior.patterns}
+    meta = dict(prior.meta)
+    meta["env_steps"] = prior.meta["env_steps"] + again.meta["env_steps"]
+    meta["wall_s"] = round(prior.meta["wall_s"] + again.meta["wall_s"], 2)
+    meta["restart"] = {
+        "reason": f"{gp.restart_on} validated at {slow.speed:.3f} m/s < restart_below_mps {gp.restart_below_mps}",
+        "episode_s": gp.restart_episode_s, "kept": kept,
+        "validation_score": {d: {"first": round(first_score[d], 4), "restart": round(again_score[d], 4)}
+                             for d in prior.patterns},
+        "mirror": again.meta["mirror"],
+    }
+    merged = dataclasses.replace(prior, patterns=patterns, meta=meta)
+    return merged, history + history2
+
+
+def _search_once(
+    robot_urdf: str | Path, sim: SimConfig, progress: Callable[[SearchRound], None] | None
+) -> tuple[GaitPrior, list[SearchRound]]:
+    """One elite-mutation search (the module doc) → (prior, rounds)."""
     from t2r.sim.batched import BatchedLocomotionEnv
 
     gp = sim.gait_prior
