@@ -28,8 +28,12 @@ sim:
     enabled: true
     blend: dominant         # each command plays one tested gait (superposed gaits fall)
     observe_weights: true   # without it one residual serves every gait and PPO breaks the forward one
+    restart_below_mps: 0.15 # half the forward test's 0.3 m/s: 3 s episodes were too noisy for this robot, search
+                            # again at 5 s (the procedural frog's x+ 0.04 -> 0.28 m/s; the peer frog's 0.29 never restarts)
   rewards:
-    lin_vel_progress: 1.0
+    lin_vel_progress: 0.0
+    lin_vel_path_progress: 1.0  # progress along the commanded path, not the body's heading: body-frame progress paid
+                                # the procedural frog for walking on while it turned away (3.76 m, lateral 2.08 m)
     lin_vel_path_cross: -5.0  # a linear price on drift: the searched gaits crab ~4 cm/s and hold the heading a
                               # few degrees off (0.6-1.3 m over the 20 s test); the body-frame lin_vel_cross
                               # saw the crab only, and its validation return could not tell straight from drifting
