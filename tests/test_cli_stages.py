@@ -41,9 +41,15 @@ def test_robot_bad_mesh_exit_2(tmp_path):
 
 def test_train_robot_outputs(robot_dir, tmp_path):
     out = tmp_path / "train"
-    summary = last_json(t2r("train", str(robot_dir), "--out", str(out), *TINY_PPO, "--json"))
+    summary = last_json(t2r("train", str(robot_dir), "--out", str(out), *TINY_PPO, "--set", "ppo.keep_best=val_mean_return",
+                            "--json"))
     assert summary["frames"] >= 1024 and summary["frames_per_s"] > 0 and summary["wall_s"] > 0
     ev = summary["eval"]
+    # the kept policy is reported on held-out test episodes, not on the validation episodes that chose it
+    kept = summary["kept"]
+    assert kept["held_out_test"] and kept["metric"] == "val_mean_return"
+    assert {"mean_return", "distance_m", "lateral_m", "val_mean_return"} <= set(kept["validation"])
+    assert ev["val_mean_return"] != kept["validation"]["val_mean_return"]
     for key in ("mean_return", "distance_m", "lateral_m", "vel_error_mps", "vel_tracking", "mean_joint_power_w",
                 "cost_of_transport", "falls", "gait_hz", "contact_fraction", "speed_limit_frac"):
         assert key in ev, key

@@ -277,6 +277,23 @@ def test_bench_learn_reports_baselines_curve_and_throughput(peer_frog_urdf):
     assert [c["distance_m"] for c in other["curve"]] != [c["distance_m"] for c in r["curve"]]
 
 
+@pytest.mark.testdata
+def test_bench_learn_reports_the_kept_policy_on_held_out_episodes(peer_frog_urdf):
+    """With ppo.keep_best, `trained` is the kept policy replayed on test episodes of other reset noise
+    than the validation episodes that chose it; their figures stay in kept.validation."""
+    from t2r.rl.bench import bench_learn
+
+    sim = SimConfig(n_envs=8, gait_clock_hz=1.5)
+    ppo = PPOConfig(hidden=[16], steps_per_env=8, epochs=1, minibatches=2, total_frames=8 * 8 * 2,
+                    keep_best="distance_m")
+    r = bench_learn(peer_frog_urdf, sim, ppo, eval_every=64, seconds=0.4, env_only_steps=6, grid_eval=False)
+    kept, curve = r["kept"], {c["frames"]: c for c in r["curve"]}
+    assert kept["frames"] in curve and kept["test_s"] > 0
+    chosen = curve[kept["frames"]]
+    assert kept["validation"]["distance_m"] == chosen["distance_m"] == max(c["distance_m"] for c in r["curve"])
+    assert r["trained"]["distance_m"] != chosen["distance_m"]  # other episodes, same policy
+
+
 def test_env_only_drives_the_env_like_an_untrained_policy():
     """policy_scale: actions are a zero-mean TanhNormal squashed onto the spec (the training's own physics)."""
     from point_mass_env import PointMassEnv

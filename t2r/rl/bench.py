@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 import time
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -25,7 +26,7 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from t2r.config import PPOConfig
 from t2r.errors import InputError
-from t2r.rl.evaluate import FORWARD_EPISODES, SLIP_EVERY, mean_or_none
+from t2r.rl.evaluate import FORWARD_EPISODES, SLIP_EVERY, TEST_SEED, VALIDATION_SEED, mean_or_none, validation_summary
 from t2r.rl.ppo import OBS_KEY, train
 
 #: PPO settings that suit cartpole-swingup on one DMControlEnv (1 env, long rollouts).
@@ -275,9 +276,10 @@ def bench_learn(
     ``sim``/``ppo`` default to the ``quick`` preset's sections; ``frames`` overrides
     ``ppo.total_frames`` and ``seed`` ``ppo.seed`` (training, baselines and envs);
     ``checkpoint_dir`` keeps ``policy.pt``/``checkpoint.pt``. Returns a JSON-ready dict:
-    ``baselines``, ``trained`` (the evaluation of the returned policy, the kept one with
-    ``ppo.keep_best``: the full :func:`~t2r.rl.evaluate.locomotion_eval` block when
-    ``grid_eval``, else the forward test),
+    ``baselines``, ``trained`` (the evaluation of the returned policy: with ``ppo.keep_best`` the
+    kept one, on held-out test episodes of other reset noise than the validation episodes that
+    chose it — ``kept.validation`` has its validation figures; the full
+    :func:`~t2r.rl.evaluate.locomotion_eval` block when ``grid_eval``, else the forward test),
     ``curve``, ``throughput``, ``goals`` (pass/fail), ``first_5m`` (frames and wall-clock seconds
     at which the curve first reached 5 m, or None), ``reach`` (the legs' kinematic top speed,
     :func:`t2r.sim.reach.walk_speed_bound`, beside the gaits' speeds and the grid's largest
@@ -308,21 +310,24 @@ def bench_learn(
     prior = gait_prior_for(robot_urdf, sim, progress)  # None unless sim.gait_prior.enabled
     prior_s = time.perf_counter() - t_start
 
-    def make_env(n: int, with_prior: bool = True) -> BatchedLocomotionEnv:
-        return BatchedLocomotionEnv(robot_urdf, sim, n, seed=seed + 10_000, gait_prior=prior if with_prior else None)
+    def make_env(n: int, with_prior: bool = True, episodes_seed: int = VALIDATION_SEED) -> BatchedLocomotionEnv:
+        return BatchedLocomotionEnv(robot_urdf, sim, n, seed=seed + episodes_seed,
+                                    gait_prior=prior if with_prior else None)
 
     limit = sim.velocity
     probe = make_env(1)
     from t2r.sim.reach import walk_speed_bound
 
     kinematic = walk_speed_bound(probe.model, probe.index, limit, sim.joint_range)
+    # the baselines play the test episodes, like the trained policy's reported evaluation
     baselines = {
-        kind: forward_test(lambda n: make_env(n, with_prior=False), _ConstantActor(probe.action_spec, kind, seed),
-                           speed_limit=limit, vx=vx, seconds=seconds)
+        kind: forward_test(partial(make_env, with_prior=False, episodes_seed=TEST_SEED),
+                           _ConstantActor(probe.action_spec, kind, seed), speed_limit=limit, vx=vx, seconds=seconds)
         for kind in ("zero", "random")
     }
     if prior is not None:  # the open-loop prior alone (zero residual): what PPO starts from
-        baselines["prior_only"] = forward_test(make_env, _ConstantActor(probe.action_spec, "zero", seed),
+        baselines["prior_only"] = forward_test(partial(make_env, episodes_seed=TEST_SEED),
+                                               _ConstantActor(probe.action_spec, "zero", seed),
                                                speed_limit=limit, vx=vx, seconds=seconds)
     sim_ranges = probe.core.ranges
     probe.close()
@@ -344,12 +349,15 @@ def bench_learn(
 
     reach = [] if prior is None else prior.reach_xy()
 
+    def evaluate(actor, episodes_seed: int) -> dict[str, Any]:
+        envs = partial(make_env, episodes_seed=episodes_seed)
+        if grid_eval:  # forward test + command grid (the validation score of ppo.keep_best)
+            return locomotion_eval(envs, actor, speed_limit=limit, vx=vx, seconds=seconds, reach_xy=reach)
+        return forward_test(envs, actor, speed_limit=limit, vx=vx, seconds=seconds)
+
     def eval_fn(actor, frames_done):
         t0 = time.perf_counter()
-        if grid_eval:  # forward test + command grid (the validation score of ppo.keep_best)
-            m = locomotion_eval(make_env, actor, speed_limit=limit, vx=vx, seconds=seconds, reach_xy=reach)
-        else:
-            m = forward_test(make_env, actor, speed_limit=limit, vx=vx, seconds=seconds)
+        m = evaluate(actor, VALIDATION_SEED)
         dt = time.perf_counter() - t0
         eval_times.append((int(frames_done), dt))
         m["eval_wall_s"] = eval_s[0]  # evaluation time inside the training clock before this one
@@ -370,9 +378,13 @@ def bench_learn(
     train_s = res.wall_s - inside
     e2e = res.frames / train_s if train_s > 0 else float("nan")
     env_fps = max(env_fps_before, env_fps_after)
-    # the returned policy's evaluation (with ppo.keep_best the best evaluated one, else the final)
+    # the returned policy's evaluation: with ppo.keep_best, the kept policy on held-out test
+    # episodes (the validation episodes chose it, so their figures flatter it); else the final one
     bookkeeping = ("frames", "wall_s", "eval_wall_s")
-    trained = {k: v for k, v in (res.best_eval or res.evals[-1]).items() if k not in bookkeeping}
+    t_test = time.perf_counter()
+    held_out = evaluate(res.actor, TEST_SEED) if res.best_eval is not None else res.evals[-1]
+    test_s = time.perf_counter() - t_test
+    trained = {k: v for k, v in held_out.items() if k not in bookkeeping}
     # wall-clock of the curve counts from the start of the prior search (the robot's whole budget)
     curve = [
         {
@@ -410,8 +422,9 @@ def bench_learn(
                   "gait_prior_mps": None if prior is None else {d: p.speed for d, p in prior.patterns.items()
                                                                 if "yaw" not in d}},
         "budget_wall_s": prior_s + pre + res.wall_s,  # prior search + training incl. evals (baselines excluded)
-        "kept": None if res.best_eval is None else {"frames": res.best_eval["frames"], "metric": ppo.keep_best,
-                                                    "stopped_early": res.stopped_early},
+        "kept": None if res.best_eval is None else {
+            "frames": res.best_eval["frames"], "metric": ppo.keep_best, "stopped_early": res.stopped_early,
+            "test_s": test_s, "validation": validation_summary(res.best_eval)},
         "baseline_s": baseline_s,
         "throughput": {
             "frames": res.frames,

@@ -480,6 +480,19 @@ def record_batched(
     return out
 
 
+#: env seed offsets of the episodes that choose the kept policy (validation) and of those that
+#: report it (test): figures from the episodes that chose a policy flatter it
+VALIDATION_SEED, TEST_SEED = 10_000, 20_000
+#: the figures of a validation row kept beside the held-out test
+VALIDATION_KEYS = ("mean_return", "distance_m", "lateral_m", "falls", "vel_error_mps", "grid_mean_return",
+                   "val_mean_return")
+
+
+def validation_summary(row: dict[str, Any]) -> dict[str, Any]:
+    """The selection figures of an evaluation row (those of :data:`VALIDATION_KEYS` it has)."""
+    return {k: row[k] for k in VALIDATION_KEYS if k in row}
+
+
 def locomotion_eval(
     make_env,
     actor,

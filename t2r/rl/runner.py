@@ -17,6 +17,7 @@ from typing import Any, Callable
 
 from t2r.config import Config
 from t2r.errors import InputError
+from t2r.rl.evaluate import TEST_SEED, VALIDATION_SEED, validation_summary
 from t2r.util.atomic import atomic_dir, write_json_atomic
 
 ROBOT_EVAL_KEYS = ("mean_return", "distance_m", "lateral_m", "vel_error_mps", "vel_tracking", "mean_joint_power_w",
@@ -86,12 +87,13 @@ def train_robot(
     def make_env(n: int, seed: int | None = None) -> BatchedLocomotionEnv:
         return BatchedLocomotionEnv(urdf, sim, n, seed=cfg.ppo.seed if seed is None else seed, gait_prior=prior)
 
-    def eval_fn(actor, frames):
-        return locomotion_eval(lambda n: make_env(n, seed=10_000), actor, speed_limit=sim.velocity,
+    def evaluate(actor, episodes_seed: int) -> dict[str, Any]:
+        return locomotion_eval(lambda n: make_env(n, seed=episodes_seed), actor, speed_limit=sim.velocity,
                                seconds=sim.episode_s, reach_xy=prior.reach_xy() if prior else None)
 
-    return _train_and_write(lambda: make_env(sim.n_envs), cfg, out_dir, eval_fn, progress,
-                            extra, robot_keys=True, files=files, policy_extra=prior_policy_meta(prior, sim), t0=t0)
+    return _train_and_write(lambda: make_env(sim.n_envs), cfg, out_dir, lambda actor, _frames: evaluate(actor, VALIDATION_SEED),
+                            progress, extra, robot_keys=True, files=files, policy_extra=prior_policy_meta(prior, sim),
+                            t0=t0, test_fn=lambda actor: evaluate(actor, TEST_SEED))
 
 
 def gait_prior_for(urdf: str | Path, sim, progress: Callable | None = None):
@@ -160,7 +162,12 @@ def train_dmc(name: str, frames: int, cfg: Config, out_dir: str | Path, frame_sk
 
 def _train_and_write(env_fn, cfg: Config, out_dir, eval_fn, progress, extra: dict, robot_keys: bool,
                      files: dict[str, Callable[[Path], Any]] | None = None, policy_extra: dict | None = None,
-                     t0: float | None = None) -> dict:
+                     t0: float | None = None, test_fn: Callable[[Any], dict] | None = None) -> dict:
+    """Train, then write the policy, metrics.json, config.json and the curve plot atomically into ``out_dir``.
+
+    With ``ppo.keep_best`` and ``test_fn``, the summary's ``eval`` is ``test_fn(kept actor)``: held-out
+    test episodes, since the validation episodes chose the policy; ``kept.validation`` has their figures.
+    """
     from t2r.rl.ppo import train
     from t2r.viz.plots import plot_learning_curve
 
@@ -171,7 +178,10 @@ def _train_and_write(env_fn, cfg: Config, out_dir, eval_fn, progress, extra: dic
             write(tmp / name)
         result = train(env_fn, cfg.ppo, progress=progress, checkpoint_dir=tmp, eval_fn=eval_fn,
                        policy_extra=policy_extra)
-        final = result.best_eval or (result.evals[-1] if result.evals else {})
+        if result.best_eval is not None and test_fn is not None:
+            final = dict(test_fn(result.actor))
+        else:
+            final = result.best_eval or (result.evals[-1] if result.evals else {})
         if robot_keys:
             evaluation = {k: final.get(k) for k in ROBOT_EVAL_KEYS}
             skip = ("frames", "wall_s", "grid")  # the per-command grid rows stay in metrics.json
@@ -187,9 +197,10 @@ def _train_and_write(env_fn, cfg: Config, out_dir, eval_fn, progress, extra: dic
             "wall_s": round(result.wall_s, 2),
             "frames_per_s": round(result.frames_per_s, 1),
             "eval": evaluation,
-            "kept": None if result.best_eval is None else {"frames": result.best_eval["frames"],
-                                                           "metric": cfg.ppo.keep_best,
-                                                           "stopped_early": result.stopped_early},
+            "kept": None if result.best_eval is None else {
+                "frames": result.best_eval["frames"], "metric": cfg.ppo.keep_best,
+                "stopped_early": result.stopped_early, "held_out_test": test_fn is not None,
+                "validation": validation_summary(result.best_eval)},
             "policy": str(out_dir.resolve() / "policy.pt"),
         }
         metrics = {**summary, "curve": result.curve, "evals": result.evals}
