@@ -41,8 +41,8 @@ def test_robot_bad_mesh_exit_2(tmp_path):
 
 def test_train_robot_outputs(robot_dir, tmp_path):
     out = tmp_path / "train"
-    summary = last_json(t2r("train", str(robot_dir), "--out", str(out), *TINY_PPO, "--set", "ppo.keep_best=val_mean_return",
-                            "--json"))
+    summary = last_json(t2r("train", str(robot_dir), "--out", str(out), *TINY_PPO,
+                            "--set", "ppo.keep_best=val_mean_return", "--json"))
     assert summary["frames"] >= 1024 and summary["frames_per_s"] > 0 and summary["wall_s"] > 0
     ev = summary["eval"]
     # the kept policy is reported on held-out test episodes, not on the validation episodes that chose it

@@ -238,7 +238,8 @@ def test_a_slow_forward_gait_restarts_the_search_with_longer_episodes(monkeypatc
     assert calls == [3.0, 5.0] and len(rounds) == 2 and [r.restart for r in rounds] == [False, True]
     from t2r.rl.runner import GaitSearchProgress
 
-    assert str(GaitSearchProgress(1, 5, {"x+": 0.26}, 3.0, True)) == "gait search restart round 1/5 (3 s): best x+ 0.26"
+    shown = str(GaitSearchProgress(1, 5, {"x+": 0.26}, 3.0, True))
+    assert shown == "gait search restart round 1/5 (3 s): best x+ 0.26"
     assert prior.patterns["x+"].speed == 0.26 and prior.patterns["x+"].amp[0] == 0.6  # the restart's
     assert prior.patterns["x-"].speed == 0.2 and prior.patterns["x-"].amp[0] == 0.3  # the first search's
     r = prior.meta["restart"]
@@ -258,9 +259,14 @@ def test_restart_plays_the_longer_episodes(peer_frog_urdf, monkeypatch):
 
     steps = []
     real_play = gs._play
-    monkeypatch.setattr(gs, "_play", lambda env, a, p, b, sim, n, warm: steps.append(n) or real_play(env, a, p, b, sim, n, warm))
+    def spy(env, a, p, b, sim, n, warm):
+        steps.append(n)
+        return real_play(env, a, p, b, sim, n, warm)
+
+    monkeypatch.setattr(gs, "_play", spy)
     cfg = load_config(["smoke"], None, [*TINY_SEARCH, "sim.gait_prior.directions=[x+]", "sim.gait_prior.mirror=[]",
-                                        "sim.gait_prior.restart_below_mps=100", "sim.gait_prior.restart_episode_s=1.0"]).sim
+                                        "sim.gait_prior.restart_below_mps=100",
+                                        "sim.gait_prior.restart_episode_s=1.0"]).sim
     seen = []
     prior, rounds = search_gait_prior(peer_frog_urdf, cfg, progress=seen.append)
     assert [r.restart for r in seen] == [False, False, True, True] and rounds == seen

@@ -26,7 +26,8 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from t2r.config import PPOConfig
 from t2r.errors import InputError
-from t2r.rl.evaluate import FORWARD_EPISODES, SLIP_EVERY, TEST_SEED, VALIDATION_SEED, mean_or_none, validation_summary
+from t2r.rl.evaluate import (FORWARD_EPISODES, SLIP_EVERY, TEST_SEED, VALIDATION_SEED, mean_or_none,
+                             validation_summary)
 from t2r.rl.ppo import OBS_KEY, train
 
 #: PPO settings that suit cartpole-swingup on one DMControlEnv (1 env, long rollouts).

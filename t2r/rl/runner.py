@@ -91,9 +91,12 @@ def train_robot(
         return locomotion_eval(lambda n: make_env(n, seed=episodes_seed), actor, speed_limit=sim.velocity,
                                seconds=sim.episode_s, reach_xy=prior.reach_xy() if prior else None)
 
-    return _train_and_write(lambda: make_env(sim.n_envs), cfg, out_dir, lambda actor, _frames: evaluate(actor, VALIDATION_SEED),
-                            progress, extra, robot_keys=True, files=files, policy_extra=prior_policy_meta(prior, sim),
-                            t0=t0, test_fn=lambda actor: evaluate(actor, TEST_SEED))
+    def eval_fn(actor, _frames):  # the validation episodes: they choose the kept policy (ppo.keep_best)
+        return evaluate(actor, VALIDATION_SEED)
+
+    return _train_and_write(lambda: make_env(sim.n_envs), cfg, out_dir, eval_fn, progress, extra, robot_keys=True,
+                            files=files, policy_extra=prior_policy_meta(prior, sim), t0=t0,
+                            test_fn=lambda actor: evaluate(actor, TEST_SEED))
 
 
 def gait_prior_for(urdf: str | Path, sim, progress: Callable | None = None):
