@@ -308,6 +308,9 @@ class GaitPriorConfig(Section):
                              "scaling left/right amplitudes 1 ± u, |u| ≤ this (gain measured by the search; 0: off)")
     validate_top: int = Field(4, ge=1, description="best candidates per direction replayed for validation")
     validate_s: float = Field(6.0, gt=0, description="validation episode length (several envs per candidate), s")
+    cap_at_command: bool = Field(False, description="a candidate's speed beyond the largest command of its direction "
+                                 "(the size-scaled command range) earns no score, so the drift price picks among "
+                                 "faster gaits")
     restart_below_mps: float = Field(0.0, ge=0, description="when the restart_on pattern validates slower than this, "
                                      "search again with restart_episode_s episodes and keep, per direction, the better "
                                      "validated pattern of the two (0: never restart)")

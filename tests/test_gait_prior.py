@@ -119,6 +119,13 @@ def test_direction_scores():
     np.testing.assert_allclose(v, [0.0, 0.0, 0.0, 1.0])
     np.testing.assert_allclose(s[3], 0.2)
     np.testing.assert_allclose(s[0], -0.5 * 0.5)
+    # cap: speed beyond the largest command earns nothing; the reported speed stays the real one
+    s, v = direction_scores("x+", disp, dyaw, seconds=2.0, lever_m=0.2, drift_weight=0.5, cap=0.3)
+    np.testing.assert_allclose(v, [0.5, 0.5, -0.5, 0.0])
+    np.testing.assert_allclose(s, [0.3, 0.3 - 0.5 * 0.25, -0.5, -0.5 * 0.2 * 1.0])
+    s, v = direction_scores("yaw-", disp, -dyaw, seconds=2.0, lever_m=0.2, drift_weight=0.5, cap=0.4)
+    np.testing.assert_allclose(v[3], 1.0)
+    np.testing.assert_allclose(s[3], 0.4 * 0.2)
 
 
 @pytest.mark.testdata

@@ -62,11 +62,14 @@ class SearchRound:
 
 
 def direction_scores(
-    name: str, disp_xy: np.ndarray, dyaw: np.ndarray, seconds: float, lever_m: float, drift_weight: float
+    name: str, disp_xy: np.ndarray, dyaw: np.ndarray, seconds: float, lever_m: float, drift_weight: float,
+    cap: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """(score, speed along the direction) of (K,) candidates from the distance walked (K, 2) m in the heading frame and yaw change (K,) rad.
 
-    ``speed`` is m/s for linear directions and rad/s for yaw directions (see module doc).
+    ``speed`` is m/s for linear directions and rad/s for yaw directions (see module doc). With
+    ``cap`` (same unit), speed beyond it earns no score: among gaits faster than the largest
+    command, the drift price alone decides.
     """
     vx, vy, vyaw = DIRECTIONS[name]
     v = disp_xy / seconds
@@ -75,9 +78,11 @@ def direction_scores(
         e = np.array([vx, vy])
         along = v @ e
         side = np.abs(v @ np.array([-e[1], e[0]]))
-        return along - drift_weight * (side + lever_m * np.abs(yaw_rate)), along
+        paid = along if cap is None else np.minimum(along, cap)
+        return paid - drift_weight * (side + lever_m * np.abs(yaw_rate)), along
     turn = np.sign(vyaw) * yaw_rate
-    return turn * lever_m - drift_weight * np.linalg.norm(v, axis=1), turn
+    paid = turn if cap is None else np.minimum(turn, cap)
+    return paid * lever_m - drift_weight * np.linalg.norm(v, axis=1), turn
 
 
 def _unwrap_step(prev: np.ndarray, now: np.ndarray) -> np.ndarray:
@@ -231,6 +236,9 @@ def _search_once(
     nu = env.model.nu
     lever_yaw = 0.5 * env.index.size_m  # a yaw direction's turning rate as a speed
     lever_lin = gp.drift_lever_m  # a linear direction's heading drift as sideways error
+    rg = env.core.ranges  # with cap_at_command: no score for speed beyond the largest command
+    caps = {d: (rg.ang_vel_yaw if "yaw" in d else rg.lin_vel_x if "x" in d else rg.lin_vel_y)
+            for d in dirs} if gp.cap_at_command else {}
     dt = env.core.control_dt
     # the symmetric populations draw from a stream of their own: the free ones search as without them
     rng, rng_sym = np.random.default_rng(gp.seed), np.random.default_rng([gp.seed, 1])
@@ -274,7 +282,7 @@ def _search_once(
             sl = slice(k * k_pop, (k + 1) * k_pop)
             lever = lever_yaw if DIRECTIONS[name][2] else lever_lin
             score[sl], speed[sl] = direction_scores(name, disp[sl], dyaw[sl], (steps - warm) * dt, lever,
-                                                    gp.drift_weight)
+                                                    gp.drift_weight, caps.get(name))
         score[fell] = _FELL
         if per_candidate > 1:  # a candidate's score and speed: the mean over the envs that play it
             score = np.repeat(score.reshape(-1, per_candidate).mean(axis=1), per_candidate)
