@@ -311,9 +311,10 @@ class GaitPriorConfig(Section):
     cap_at_command: bool = Field(False, description="a candidate's speed beyond the largest command of its direction "
                                  "(the size-scaled command range) earns no score, so the drift price picks among "
                                  "faster gaits")
-    restart_below_mps: float = Field(0.0, ge=0, description="when the restart_on pattern validates slower than this, "
-                                     "search again with restart_episode_s episodes and keep, per direction, the better "
-                                     "validated pattern of the two (0: never restart)")
+    restart_below_score: float = Field(0.0, ge=0, description="when the restart_on pattern's validation score (m/s: its "
+                                       "speed less the drift price) is below this, search again with restart_episode_s "
+                                       "episodes and keep, per direction, the better validated pattern of the two "
+                                       "(0: never restart)")
     restart_on: Literal["x+", "x-", "y+", "y-"] = "x+"
     restart_episode_s: float = Field(5.0, gt=0, description="candidate episode length of the restart, s")
     seed: int = 0

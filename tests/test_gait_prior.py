@@ -216,8 +216,8 @@ def test_replicated_candidates_play_in_groups(peer_frog_urdf, monkeypatch):
 
 
 def test_a_slow_forward_gait_restarts_the_search_with_longer_episodes(monkeypatch):
-    """restart_below_mps: a too-slow restart_on pattern → a second search at restart_episode_s;
-    each direction keeps the pattern whose validation scored better."""
+    """restart_below_score: a restart_on pattern that validates a low score (speed less drift price)
+    → a second search at restart_episode_s; each direction keeps the pattern whose validation scored better."""
     import t2r.sim.gait_search as gs
 
     calls = []
@@ -226,8 +226,9 @@ def test_a_slow_forward_gait_restarts_the_search_with_longer_episodes(monkeypatc
         gp = sim.gait_prior
         calls.append(gp.episode_s)
         first = gp.episode_s == 3.0
-        # first search: a slow x+ (0.04 m/s) but a good x-; the restart: a good x+ and a worse x-
-        speeds = {"x+": 0.04, "x-": 0.2} if first else {"x+": 0.26, "x-": 0.1}
+        # first search: an x+ that is fast (0.2 m/s) but drifts (score 0.01), a good x-;
+        # the restart: a good x+ and a worse x-
+        speeds = {"x+": 0.2, "x-": 0.2} if first else {"x+": 0.26, "x-": 0.1}
         scores = {"x+": 0.01, "x-": 0.18} if first else {"x+": 0.22, "x-": 0.05}
         pats = {d: _pattern(speed=v, amp=0.3 if first else 0.6) for d, v in speeds.items()}
         meta = {"env_steps": 100 if first else 150, "wall_s": 1.0 if first else 2.0, "mirror": {"first": first}}
@@ -238,8 +239,8 @@ def test_a_slow_forward_gait_restarts_the_search_with_longer_episodes(monkeypatc
     sim = SimConfig().model_copy(deep=True)
     sim.gait_prior.directions = ["x+", "x-"]
     prior, rounds = gs.search_gait_prior("robot.urdf", sim)  # restart off by default
-    assert calls == [3.0] and prior.patterns["x+"].speed == 0.04 and "restart" not in prior.meta
-    sim.gait_prior.restart_below_mps = 0.15
+    assert calls == [3.0] and prior.patterns["x+"].speed == 0.2 and "restart" not in prior.meta
+    sim.gait_prior.restart_below_score = 0.15
     calls.clear()
     prior, rounds = gs.search_gait_prior("robot.urdf", sim)
     assert calls == [3.0, 5.0] and len(rounds) == 2 and [r.restart for r in rounds] == [False, True]
@@ -251,9 +252,9 @@ def test_a_slow_forward_gait_restarts_the_search_with_longer_episodes(monkeypatc
     assert prior.patterns["x-"].speed == 0.2 and prior.patterns["x-"].amp[0] == 0.3  # the first search's
     r = prior.meta["restart"]
     assert r["kept"] == {"x+": "restart", "x-": "first"} and r["episode_s"] == 5.0
-    assert r["validation_score"]["x-"] == {"first": 0.18, "restart": 0.05} and "0.040 m/s" in r["reason"]
+    assert r["validation_score"]["x-"] == {"first": 0.18, "restart": 0.05} and "score of 0.010 m/s (speed 0.200)" in r["reason"]
     assert prior.meta["env_steps"] == 250 and prior.meta["wall_s"] == 3.0 and prior.freq_hz == 1.8
-    sim.gait_prior.restart_below_mps = 0.04  # not slower than the bar: no restart
+    sim.gait_prior.restart_below_score = 0.01  # a score not below the bar: no restart
     calls.clear()
     gs.search_gait_prior("robot.urdf", sim)
     assert calls == [3.0]
@@ -272,7 +273,7 @@ def test_restart_plays_the_longer_episodes(peer_frog_urdf, monkeypatch):
 
     monkeypatch.setattr(gs, "_play", spy)
     cfg = load_config(["smoke"], None, [*TINY_SEARCH, "sim.gait_prior.directions=[x+]", "sim.gait_prior.mirror=[]",
-                                        "sim.gait_prior.restart_below_mps=100",
+                                        "sim.gait_prior.restart_below_score=100",
                                         "sim.gait_prior.restart_episode_s=1.0"]).sim
     seen = []
     prior, rounds = search_gait_prior(peer_frog_urdf, cfg, progress=seen.append)

@@ -28,8 +28,9 @@ sim:
     enabled: true
     blend: dominant         # each command plays one tested gait (superposed gaits fall)
     observe_weights: true   # without it one residual serves every gait and PPO breaks the forward one
-    restart_below_mps: 0.15 # half the forward test's 0.3 m/s: 3 s episodes were too noisy for this robot, search
-                            # again at 5 s (the procedural frog's x+ 0.04 -> 0.28 m/s; the peer frog's 0.29 never restarts)
+    restart_below_score: 0.15 # x+ validated at < half the forward test's 0.3 m/s net of drift: 3 s episodes were too
+                              # noisy for this robot, search again at 5 s (procedural frog: x+ score 0.002 -> 0.22;
+                              # the peer frog's 0.22 never restarts)
   rewards:
     lin_vel_progress: 0.0
     lin_vel_path_progress: 1.0  # progress along the commanded path, not the body's heading: body-frame progress paid

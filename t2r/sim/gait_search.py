@@ -170,17 +170,19 @@ def search_gait_prior(
 ) -> tuple[GaitPrior, list[SearchRound]]:
     """Search one pattern per ``sim.gait_prior.directions`` at ``sim.gait_clock_hz``; returns (prior, rounds).
 
-    With ``sim.gait_prior.restart_below_mps`` > 0, a search whose ``restart_on`` pattern validates
-    slower than that runs once more with ``restart_episode_s`` candidate episodes (a restart, as
-    in restart strategies of CMA-ES: the short episodes were too noisy for this robot), and each
+    With ``sim.gait_prior.restart_below_score`` > 0, a search whose ``restart_on`` pattern scores
+    less than that on its validation (m/s: its speed less the drift price of
+    :func:`direction_scores`, so a fast gait that drifts away counts as failed) runs once more
+    with ``restart_episode_s`` candidate episodes (a restart, as in restart strategies of CMA-ES:
+    the short episodes were too noisy for this robot), and each
     direction keeps the pattern of the two with the better validation score (both validated
     alike, so the scores compare). ``meta["restart"]`` says why and which search each kept
     pattern comes from; the rounds of both searches are returned, the restart's after the first's.
     """
     gp = sim.gait_prior
     prior, history = _search_once(robot_urdf, sim, progress)
-    slow = prior.patterns.get(gp.restart_on)
-    if gp.restart_below_mps <= 0 or slow is None or slow.speed >= gp.restart_below_mps:
+    score = history[-1].best_score.get(gp.restart_on)  # the validation round's score per direction
+    if gp.restart_below_score <= 0 or score is None or score >= gp.restart_below_score:
         return prior, history
     longer = sim.model_copy(update={"gait_prior": gp.model_copy(update={"episode_s": gp.restart_episode_s})})
     def tagged(r: SearchRound) -> None:
@@ -196,7 +198,8 @@ def search_gait_prior(
     meta["env_steps"] = prior.meta["env_steps"] + again.meta["env_steps"]
     meta["wall_s"] = round(prior.meta["wall_s"] + again.meta["wall_s"], 2)
     meta["restart"] = {
-        "reason": f"{gp.restart_on} validated at {slow.speed:.3f} m/s < restart_below_mps {gp.restart_below_mps}",
+        "reason": f"{gp.restart_on} validated a score of {score:.3f} m/s (speed {prior.patterns[gp.restart_on].speed:.3f}) "
+                  f"< restart_below_score {gp.restart_below_score}",
         "episode_s": gp.restart_episode_s, "kept": kept,
         "validation_score": {d: {"first": round(first_score[d], 4), "restart": round(again_score[d], 4)}
                              for d in prior.patterns},
