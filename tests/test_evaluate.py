@@ -211,6 +211,15 @@ def test_learning_curve_plot_marks_the_kept_policy(tmp_path):
     assert a.shape == b.shape and np.abs(a - b).mean() > 0.5  # the star and the second axis are drawn
     red = (b[..., 0] > 180) & (b[..., 1] < 80) & (b[..., 2] < 80)
     assert red.sum() > 30 and not ((a[..., 0] > 180) & (a[..., 1] < 80) & (a[..., 2] < 80)).any()
+    # the held-out test of the kept policy: a purple diamond (tab:purple 148, 103, 189)
+    tested = plot_learning_curve(curve, evals, tmp_path / "c.png", kept_frames=200, select_key="grid_mean_return",
+                                 test={"distance_m": 2.0})
+    c = np.asarray(Image.open(tested).convert("RGB"), dtype=float)
+
+    def purple(img):
+        return (np.abs(img - np.array([148.0, 103.0, 189.0])) < 12).all(axis=-1).sum()
+
+    assert purple(c) > 30 and purple(b) == 0
 
 
 @pytest.mark.testdata

@@ -212,6 +212,7 @@ def _train_and_write(env_fn, cfg: Config, out_dir, eval_fn, progress, extra: dic
         title = extra.get("dmc") or Path(extra.get("robot", "robot")).stem
         plot_learning_curve(result.curve, result.evals, tmp / "reward_curve.png", title=f"PPO on {title}",
                             kept_frames=None if result.best_eval is None else result.best_eval["frames"],
-                            select_key=cfg.ppo.keep_best)
+                            select_key=cfg.ppo.keep_best,
+                            test=final if result.best_eval is not None and test_fn is not None else None)
     summary["seconds"] = round(time.perf_counter() - t0, 2)
     return json_safe(summary)

@@ -13,12 +13,13 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 def plot_learning_curve(
     curve: Sequence[dict[str, Any]], evals: Sequence[dict[str, Any]], path: str | Path, title: str = "",
-    kept_frames: int | None = None, select_key: str | None = None,
+    kept_frames: int | None = None, select_key: str | None = None, test: dict[str, Any] | None = None,
 ) -> Path:
     """Reward per step (and episode return) against frames, with evaluation distances if any.
 
     ``kept_frames`` marks the evaluation whose policy was kept (``ppo.keep_best``) with a star;
-    ``select_key`` (the keep_best metric) is drawn on a second axis of the evaluation panel.
+    ``select_key`` (the keep_best metric) is drawn on a second axis of the evaluation panel;
+    ``test`` (the kept policy's held-out test evaluation) is drawn as a diamond at ``kept_frames``.
     """
     path = Path(path)
     frames = [row["frames"] for row in curve]
@@ -43,6 +44,9 @@ def plot_learning_curve(
             if kept:
                 ax.plot([kept[0]["frames"]], [kept[0][key]], marker="*", markersize=16, color="tab:red",
                         linestyle="none", label="kept policy")
+                if test is not None and test.get(key) is not None:
+                    ax.plot([kept[0]["frames"]], [test[key]], marker="D", markersize=9, color="tab:purple",
+                            linestyle="none", label="kept policy, held-out test")
                 ax.legend(loc="best")
             ax.set_ylabel(key)
             if select_key and select_key != key and all(e.get(select_key) is not None for e in evals):
