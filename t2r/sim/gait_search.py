@@ -25,7 +25,8 @@ cross-entropy method. A last validation round replays the ``validate_top`` best 
 each direction in several envs each (other reset noise) for ``validate_s``; the best mean
 score wins and its mean speed becomes the pattern's speed (patterns that fell get speed 0 and
 are never played). Cost: ``populations × population × (rounds × episode_s + validate_s) /
-control_dt`` env steps (default (6 + 2) × 96 × (5 × 3 + 6) / 0.02 ≈ 0.81 M, ≈ 95 s on one core).
+control_dt`` env steps (default (6 + 2) × 96 × (5 × 3 + 6) / 0.02 ≈ 0.81 M, ≈ 95 s on one core),
+and as much again, with longer episodes, when the search restarts (:func:`search_gait_prior`).
 """
 
 from __future__ import annotations
@@ -185,6 +186,7 @@ def search_gait_prior(
     if gp.restart_below_score <= 0 or score is None or score >= gp.restart_below_score:
         return prior, history
     longer = sim.model_copy(update={"gait_prior": gp.model_copy(update={"episode_s": gp.restart_episode_s})})
+
     def tagged(r: SearchRound) -> None:
         if progress is not None:
             progress(dataclasses.replace(r, restart=True))
@@ -203,7 +205,7 @@ def search_gait_prior(
         "episode_s": gp.restart_episode_s, "kept": kept,
         "validation_score": {d: {"first": round(first_score[d], 4), "restart": round(again_score[d], 4)}
                              for d in prior.patterns},
-        "mirror": again.meta["mirror"],
+        "mirror": again.meta["mirror"],  # the restart's mirror report (meta["mirror"] is the first search's)
     }
     merged = dataclasses.replace(prior, patterns=patterns, meta=meta)
     return merged, history + history2
