@@ -35,6 +35,8 @@ sim:
     lin_vel_progress: 0.0
     lin_vel_path_progress: 1.0  # progress along the commanded path, not the body's heading: body-frame progress paid
                                 # the procedural frog for walking on while it turned away (3.76 m, lateral 2.08 m)
+    heading_error: -2.0       # a linear price on |heading target − heading|: the validation return then sees a
+                              # heading that wanders (procedural frog: PPO's policies drifted 0.7-0.9 m and were kept)
     lin_vel_path_cross: -5.0  # a linear price on drift: the searched gaits crab ~4 cm/s and hold the heading a
                               # few degrees off (0.6-1.3 m over the 20 s test); the body-frame lin_vel_cross
                               # saw the crab only, and its validation return could not tell straight from drifting
