@@ -440,7 +440,7 @@ def bench_learn_cmd(
     preset: PresetOpt = None, config: ConfigOpt = None, set: SetOpt = None,
     show_config: ShowOpt = False, json_out: JsonOpt = False, debug: DebugOpt = False,
 ) -> None:
-    """Learning benchmarks: cartpole-swingup return; robot forward distance vs zero/random (and gait-prior-alone) baselines, learning curve, goals; e2e vs env-only frames/s."""
+    """Learning benchmarks: cartpole-swingup return; robot forward distance vs zero/random (and gait-prior-alone) baselines, learning curve, goals; e2e vs env-only frames/s. The kept policy and the baselines are evaluated on held-out test episodes."""
     common = Common(preset or ["quick"], config, set, show_config, json_out, debug)
 
     def body(cfg: Config) -> dict[str, Any]:

@@ -181,7 +181,8 @@ def _train_and_write(env_fn, cfg: Config, out_dir, eval_fn, progress, extra: dic
             write(tmp / name)
         result = train(env_fn, cfg.ppo, progress=progress, checkpoint_dir=tmp, eval_fn=eval_fn,
                        policy_extra=policy_extra)
-        if result.best_eval is not None and test_fn is not None:
+        held_out = result.best_eval is not None and test_fn is not None
+        if held_out:
             final = dict(test_fn(result.actor))
         else:
             final = result.best_eval or (result.evals[-1] if result.evals else {})
@@ -202,7 +203,7 @@ def _train_and_write(env_fn, cfg: Config, out_dir, eval_fn, progress, extra: dic
             "eval": evaluation,
             "kept": None if result.best_eval is None else {
                 "frames": result.best_eval["frames"], "metric": cfg.ppo.keep_best,
-                "stopped_early": result.stopped_early, "held_out_test": test_fn is not None,
+                "stopped_early": result.stopped_early, "held_out_test": held_out,
                 "validation": validation_summary(result.best_eval)},
             "policy": str(out_dir.resolve() / "policy.pt"),
         }
@@ -213,6 +214,6 @@ def _train_and_write(env_fn, cfg: Config, out_dir, eval_fn, progress, extra: dic
         plot_learning_curve(result.curve, result.evals, tmp / "reward_curve.png", title=f"PPO on {title}",
                             kept_frames=None if result.best_eval is None else result.best_eval["frames"],
                             select_key=cfg.ppo.keep_best,
-                            test=final if result.best_eval is not None and test_fn is not None else None)
+                            test=final if held_out else None)
     summary["seconds"] = round(time.perf_counter() - t0, 2)
     return json_safe(summary)
