@@ -232,6 +232,10 @@ class RewardWeights(Section):
     torques: float = -2e-5
     dof_acc: float = -5e-7
     action_rate: float = -5e-5
+    action_magnitude: float = Field(
+        0.0, description="‖a‖² (negative weight: with a gait prior, a price on the residual that keeps PPO near "
+        "the searched gait)"
+    )
     feet_air_time: float = 0.1
     feet_stance_time: float = 0.1
     joint_power: float = Field(0.0, description="Σ|q̇·τ| (W); 0 in PPO, energy enters through selection")

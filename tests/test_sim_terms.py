@@ -78,6 +78,7 @@ def test_base_and_regularisation_terms():
     np.testing.assert_allclose(R.torques(c), [5.0, 3.8**2])
     np.testing.assert_allclose(R.dof_acc(c), [2 * (1 / 0.02) ** 2, 0.0])
     np.testing.assert_allclose(R.action_rate(c), [5.0, 0.0])
+    np.testing.assert_allclose(R.action_magnitude(c), [1.0, 0.0])
     np.testing.assert_allclose(R.joint_power(c), [3.0, 7.6])
 
 

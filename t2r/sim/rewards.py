@@ -104,6 +104,11 @@ def action_rate(c: RewardContext) -> np.ndarray:
     return np.sum((c.last_actions - c.actions) ** 2, axis=1)
 
 
+def action_magnitude(c: RewardContext) -> np.ndarray:
+    """‖a‖²: with a gait prior, the size of the policy's residual on the searched gait."""
+    return np.sum(c.actions**2, axis=1)
+
+
 def _moving(c: RewardContext) -> np.ndarray:
     return np.linalg.norm(c.commands[:, :2], axis=1) > c.min_command
 
@@ -242,6 +247,7 @@ REWARD_TERMS: dict[str, RewardFn] = {
     "torques": torques,
     "dof_acc": dof_acc,
     "action_rate": action_rate,
+    "action_magnitude": action_magnitude,
     "feet_air_time": feet_air_time,
     "feet_stance_time": feet_stance_time,
     "joint_power": joint_power,
