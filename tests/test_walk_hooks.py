@@ -263,6 +263,14 @@ def test_bench_learn_reports_baselines_curve_and_throughput(peer_frog_urdf):
     t = r["throughput"]
     assert t["end_to_end_frames_per_s"] > 0 and t["env_only_frames_per_s"] > 0 and t["ratio"] > 0
     assert 0 < t["env_share_of_training"] < 1  # the training env's own step/reset time, within the training clock
+    # env-only probes before training, at each evaluation (frames 64 and 128, the last one after training)
+    assert [p["frames"] for p in t["env_only_probes"]] == [0, 64, 128]
+    fps = [p["frames_per_s"] for p in t["env_only_probes"]]
+    assert t["env_only_frames_per_s"] == pytest.approx(sum(fps) / 3)
+    assert t["ratio_to_fastest_probe"] == pytest.approx(t["end_to_end_frames_per_s"] / max(fps))
+    # a curve point is timed when its evaluation ended: later than its frames' training clock
+    assert all(c["wall_s"] > c["train_wall_s"] for c in r["curve"])
+    assert r["curve"][1]["wall_s"] > r["curve"][0]["wall_s"]
     assert set(r["goals"]) >= {"forward_distance_m", "no_falls", "contact_fraction"}
     assert r["first_5m"] is None or r["first_5m"]["frames"] in (64, 128)
     # the peer frog's legs could sweep faster than the grid's largest command: kinematics do not cap tracking

@@ -272,7 +272,9 @@ def bench_learn(
        trained policy against a zero-action and a uniform-random-action baseline, plus the
        learning curve (a forward test every ``eval_every`` frames, with wall-clock seconds).
     3. Training frames/s end to end (collection + update, evaluation time excluded) against
-       env-only frames/s of the same env (same N, threads), measured in the same process.
+       env-only frames/s of the same env (same N, threads), measured in the same process: the
+       mean of probes taken before training, at every evaluation and after it, so that a change
+       in the machine's load during the run weighs on both rates alike.
 
     ``sim``/``ppo`` default to the ``quick`` preset's sections; ``frames`` overrides
     ``ppo.total_frames`` and ``seed`` ``ppo.seed`` (training, baselines and envs);
@@ -282,7 +284,8 @@ def bench_learn(
     chose it — ``kept.validation`` has its validation figures; the full
     :func:`~t2r.rl.evaluate.locomotion_eval` block when ``grid_eval``, else the forward test),
     ``curve``, ``throughput``, ``goals`` (pass/fail), ``first_5m`` (frames and wall-clock seconds
-    at which the curve first reached 5 m, or None), ``reach`` (the legs' kinematic top speed,
+    at which the curve first reached 5 m, or None; a curve point's ``wall_s`` is the end of its
+    evaluation, counted from the start of the gait search), ``reach`` (the legs' kinematic top speed,
     :func:`t2r.sim.reach.walk_speed_bound`, beside the gaits' speeds and the grid's largest
     command: what limits grid tracking) and the configs.
     """
@@ -336,17 +339,19 @@ def bench_learn(
 
     scale = math.exp(ppo.init_log_std)  # the untrained policy's exploration: the training's own physics
 
-    def env_only() -> float:  # on an env of its own, so that measuring leaves the training env untouched
-        probe_env = BatchedLocomotionEnv(robot_urdf, sim, sim.n_envs, seed=seed, gait_prior=prior)
-        try:
-            return env_only_frames_per_s(probe_env, env_only_steps, seed, policy_scale=scale)
-        finally:
-            probe_env.close()
+    # env-only probes on an env of their own (measuring leaves the training env untouched): one
+    # before training, one at every evaluation inside it and one after, so that the ratio compares
+    # training with the env-only rate of the same stretch of the machine's load
+    probe_env = BatchedLocomotionEnv(robot_urdf, sim, sim.n_envs, seed=seed, gait_prior=prior)
+    env_probes: list[tuple[int, float]] = []  # (training frames so far, env-only frames/s)
 
-    env_fps_before = env_only()
+    def env_only(frames_done: int) -> None:
+        env_probes.append((frames_done, env_only_frames_per_s(probe_env, env_only_steps, seed, policy_scale=scale)))
+
+    env_only(0)
     env = BatchedLocomotionEnv(robot_urdf, sim, sim.n_envs, seed=seed, gait_prior=prior)
     eval_s = [0.0]
-    eval_times: list[tuple[int, float]] = []  # (frames, s) of each evaluation
+    eval_times: list[tuple[int, float]] = []  # (frames, s) of each evaluation, its env-only probe included
 
     reach = [] if prior is None else prior.reach_xy()
 
@@ -358,6 +363,8 @@ def bench_learn(
 
     def eval_fn(actor, frames_done):
         t0 = time.perf_counter()
+        if 0 < frames_done:  # the frame-0 evaluation precedes the first probe's training stretch
+            env_only(int(frames_done))
         m = evaluate(actor, VALIDATION_SEED)
         dt = time.perf_counter() - t0
         eval_times.append((int(frames_done), dt))
@@ -372,13 +379,16 @@ def bench_learn(
     )
     env_busy_s = env.busy_s  # the training env's own step/reset time (evaluations run on envs of their own)
     env.close()
-    env_fps_after = env_only()
+    if env_probes[-1][0] < res.frames:  # no evaluation probed after the last iteration
+        env_only(res.frames)
+    probe_env.close()
     # the final evaluation runs after the training clock stopped; the earlier ones are inside it
     inside = sum(t for f, t in eval_times if 0 < f < res.frames)
     pre = sum(t for f, t in eval_times if f == 0)  # ppo.keep_best's frame-0 evaluation, before the clock
     train_s = res.wall_s - inside
     e2e = res.frames / train_s if train_s > 0 else float("nan")
-    env_fps = max(env_fps_before, env_fps_after)
+    probe_fps = [fps for _, fps in env_probes]
+    env_fps = sum(probe_fps) / len(probe_fps)
     # the returned policy's evaluation: with ppo.keep_best, the kept policy on held-out test
     # episodes (the validation episodes chose it, so their figures flatter it); else the final one
     bookkeeping = ("frames", "wall_s", "eval_wall_s")
@@ -387,10 +397,12 @@ def bench_learn(
     test_s = time.perf_counter() - t_test
     trained = {k: v for k, v in held_out.items() if k not in bookkeeping}
     # wall-clock of the curve counts from the start of the prior search (the robot's whole budget)
+    # to the end of each evaluation, when its result is known
+    took = dict(eval_times)
     curve = [
         {
             "frames": e["frames"],
-            "wall_s": e["wall_s"] + prior_s + (pre if e["frames"] > 0 else 0.0),
+            "wall_s": e["wall_s"] + prior_s + (pre if e["frames"] > 0 else 0.0) + took.get(e["frames"], 0.0),
             "train_wall_s": e["wall_s"] - e.get("eval_wall_s", 0.0),
             "distance_m": e["distance_m"],
             "lateral_m": e["lateral_m"],
@@ -432,9 +444,10 @@ def bench_learn(
             "wall_s": res.wall_s,
             "eval_s": eval_s[0],
             "end_to_end_frames_per_s": e2e,
-            "env_only_frames_per_s": env_fps,
-            "env_only_before_after": [env_fps_before, env_fps_after],
+            "env_only_frames_per_s": env_fps,  # the mean of the probes: before, at each evaluation, after
+            "env_only_probes": [{"frames": f, "frames_per_s": fps} for f, fps in env_probes],
             "ratio": e2e / env_fps,
+            "ratio_to_fastest_probe": e2e / max(probe_fps),
             # the same comparison inside training, free of the machine's load changing between
             # measurements: the share of the training clock spent in the env's step and reset
             "env_share_of_training": env_busy_s / train_s if train_s > 0 else float("nan"),
