@@ -271,6 +271,7 @@ def test_bench_learn_reports_baselines_curve_and_throughput(peer_frog_urdf):
     # a curve point is timed when its evaluation ended: later than its frames' training clock
     assert all(c["wall_s"] > c["train_wall_s"] for c in r["curve"])
     assert r["curve"][1]["wall_s"] > r["curve"][0]["wall_s"]
+    assert all("train_mean_reward" in c and "train_episode_return" in c for c in r["curve"])
     assert set(r["goals"]) >= {"forward_distance_m", "no_falls", "contact_fraction"}
     assert r["first_5m"] is None or r["first_5m"]["frames"] in (64, 128)
     # the peer frog's legs could sweep faster than the grid's largest command: kinematics do not cap tracking
@@ -283,6 +284,19 @@ def test_bench_learn_reports_baselines_curve_and_throughput(peer_frog_urdf):
     assert other["ppo"]["seed"] == 1
     assert other["baselines"]["random"] != r["baselines"]["random"]
     assert [c["distance_m"] for c in other["curve"]] != [c["distance_m"] for c in r["curve"]]
+
+
+def test_training_stretches_average_the_iterations_since_the_previous_evaluation():
+    from t2r.rl.bench import _training_stretches
+
+    nan = float("nan")
+    rows = [{"frames": 10, "mean_reward": 1.0, "episode_return": nan},
+            {"frames": 20, "mean_reward": 3.0, "episode_return": 8.0},
+            {"frames": 30, "mean_reward": 5.0, "episode_return": nan}]
+    out = _training_stretches(rows, [0, 20, 30])
+    assert 0 not in out  # the frame-0 evaluation has no training before it
+    assert out[20] == {"train_mean_reward": 2.0, "train_episode_return": 8.0}
+    assert out[30] == {"train_mean_reward": 5.0, "train_episode_return": None}
 
 
 @pytest.mark.testdata

@@ -239,6 +239,27 @@ def forward_test(make_env, actor, *, speed_limit: float, vx: float = 0.3, second
     return out
 
 
+def _training_stretches(rows: list[dict[str, Any]], eval_frames: list[int]) -> dict[int, dict[str, float]]:
+    """Training figures of the iterations since the previous evaluation, by evaluation frame count.
+
+    ``train_mean_reward``: the mean reward per control step of those iterations' batches;
+    ``train_episode_return``: the mean return of the training episodes they finished (None when
+    none did). Beside the validation figures of the same evaluation they tell overfitting (the
+    training return rises while the validation return falls) from a learner that does not improve.
+    """
+    out: dict[int, dict[str, float]] = {}
+    prev = 0
+    for f in sorted(set(eval_frames)):
+        stretch = [r for r in rows if prev < r["frames"] <= f]
+        prev = f
+        if not stretch:
+            continue
+        rets = [r["episode_return"] for r in stretch if r["episode_return"] == r["episode_return"]]  # not NaN
+        out[f] = {"train_mean_reward": sum(r["mean_reward"] for r in stretch) / len(stretch),
+                  "train_episode_return": sum(rets) / len(rets) if rets else None}
+    return out
+
+
 def check_goals(metrics: dict[str, Any], contact_range: tuple[float, float] = (0.2, 0.9)) -> dict[str, bool]:
     """Pass/fail of the issue-5 walking goals (:data:`LEARN_GOALS` plus every foot's duty in range)."""
     ops = {">=": lambda a, b: a >= b, "<=": lambda a, b: a <= b}
@@ -399,6 +420,7 @@ def bench_learn(
     # wall-clock of the curve counts from the start of the prior search (the robot's whole budget)
     # to the end of each evaluation, when its result is known
     took = dict(eval_times)
+    train_stretch = _training_stretches(res.curve, [e["frames"] for e in res.evals])
     curve = [
         {
             "frames": e["frames"],
@@ -409,6 +431,7 @@ def bench_learn(
             "falls": e["falls"],
             "gait_hz": e["gait_hz"],
             **{k: e[k] for k in ("mean_return", "vel_error_mps", "grid_mean_return", "val_mean_return") if k in e},
+            **train_stretch.get(e["frames"], {}),
         }
         for e in res.evals
     ]
