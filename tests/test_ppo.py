@@ -196,6 +196,9 @@ def test_critic_warmup_freezes_the_actor():
     # the actor (and its log-std) did not move during the warm-up; without it, it did
     assert all(torch.equal(a0[k], a1[k]) for k in a0)
     assert not all(torch.equal(a0[k], a2[k]) for k in a0)
+    # the curve logs the exploration std: frozen through the warm-up (exp(init_log_std)), moved after it
+    assert [r["action_std"] for r in warm.curve] == pytest.approx([math.exp(cfg.init_log_std)] * 2)
+    assert moved.curve[-1]["action_std"] != pytest.approx(math.exp(cfg.init_log_std), abs=1e-7)
 
 
 def test_resume_equals_uninterrupted(tmp_path):

@@ -295,8 +295,8 @@ def test_training_stretches_average_the_iterations_since_the_previous_evaluation
             {"frames": 30, "mean_reward": 5.0, "episode_return": nan}]
     out = _training_stretches(rows, [0, 20, 30])
     assert 0 not in out  # the frame-0 evaluation has no training before it
-    assert out[20] == {"train_mean_reward": 2.0, "train_episode_return": 8.0}
-    assert out[30] == {"train_mean_reward": 5.0, "train_episode_return": None}
+    assert out[20] == {"train_mean_reward": 2.0, "train_episode_return": 8.0, "action_std": None}
+    assert out[30] == {"train_mean_reward": 5.0, "train_episode_return": None, "action_std": None}
 
 
 @pytest.mark.testdata

@@ -244,7 +244,7 @@ def _training_stretches(rows: list[dict[str, Any]], eval_frames: list[int]) -> d
 
     ``train_mean_reward``: the mean reward per control step of those iterations' batches;
     ``train_episode_return``: the mean return of the training episodes they finished (None when
-    none did). Beside the validation figures of the same evaluation they tell overfitting (the
+    none did); ``action_std``: the policy's exploration std after the last of them. Beside the validation figures of the same evaluation they tell overfitting (the
     training return rises while the validation return falls) from a learner that does not improve.
     """
     out: dict[int, dict[str, float]] = {}
@@ -256,7 +256,8 @@ def _training_stretches(rows: list[dict[str, Any]], eval_frames: list[int]) -> d
             continue
         rets = [r["episode_return"] for r in stretch if r["episode_return"] == r["episode_return"]]  # not NaN
         out[f] = {"train_mean_reward": sum(r["mean_reward"] for r in stretch) / len(stretch),
-                  "train_episode_return": sum(rets) / len(rets) if rets else None}
+                  "train_episode_return": sum(rets) / len(rets) if rets else None,
+                  "action_std": stretch[-1].get("action_std")}
     return out
 
 

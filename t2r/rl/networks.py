@@ -102,6 +102,19 @@ def make_actor_critic(
     return ActorCritic(actor=actor, critic=critic, normalizer=norm, obs_key=obs_key)
 
 
+def policy_std(actor: nn.Module) -> float | None:
+    """The mean over action dimensions of the actor's state-independent (pre-tanh) action std.
+
+    None for an actor without an :class:`AddStateIndependentNormalScale` (e.g. a scripted one).
+    """
+    for m in actor.modules():
+        if isinstance(m, AddStateIndependentNormalScale):
+            with torch.no_grad():
+                _, scale = m(torch.zeros(m.scale_shape))
+            return float(scale.mean())
+    return None
+
+
 def gaussian_kl(
     loc0: torch.Tensor, scale0: torch.Tensor, loc1: torch.Tensor, scale1: torch.Tensor
 ) -> torch.Tensor:

@@ -55,7 +55,7 @@ from t2r.rl.checkpoint import (
     save_policy,
     set_rng_state,
 )
-from t2r.rl.networks import ActorCritic, gaussian_kl, make_actor_critic
+from t2r.rl.networks import ActorCritic, gaussian_kl, make_actor_critic, policy_std
 from t2r.rl.normalize import RunningMeanStd
 
 OBS_KEY = "observation"
@@ -444,6 +444,7 @@ def _train(
             "episode_return": float(np.mean(returns)) if returns else float("nan"),
             "lr": st["lr"],
             "kl": float(np.mean(kls)) if kls else float("nan"),
+            "action_std": policy_std(ac.actor),  # exploration noise (pre-tanh): what the entropy bonus grows
             "eval": None,
         }
         last = st["frames"] >= min(cfg.total_frames, stop_after_frames or cfg.total_frames)
