@@ -262,6 +262,14 @@ class RewardWeights(Section):
         0.0, description="speed along the world direction of the command (the body command turned by the full "
         "heading error) / commanded speed, clipped to ±1 (lin_vel_progress along the path: turning away costs)"
     )
+    heading_hold: float = Field(
+        0.0, description="exp(−|heading error| / sim.heading_hold_scale_rad) in heading mode: heading_error's price "
+        "as a reward that never drives the clipped total to 0"
+    )
+    lin_vel_path_straight: float = Field(
+        0.0, description="exp(−lin_vel_path_cross's fraction / sim.path_straight_scale) while moving: the drift "
+        "price as a reward that never drives the clipped total to 0"
+    )
 
 
 class GaitPriorConfig(Section):
@@ -368,6 +376,10 @@ class SimConfig(Section):
     tracking_window_s: float = Field(
         0.0, ge=0, description="tracking terms compare the command with the velocity averaged (EMA) over this "
         "window, s (0 = instantaneous, the paper's)"
+    )
+    heading_hold_scale_rad: float = Field(0.25, gt=0, description="e-folding heading error of rewards.heading_hold")
+    path_straight_scale: float = Field(
+        0.2, gt=0, description="e-folding cross-speed fraction of rewards.lin_vel_path_straight"
     )
     air_time_target_s: float = Field(0.5, ge=0)
     stance_time_target_s: float = Field(0.5, ge=0)

@@ -223,6 +223,8 @@ class LocomotionCore:
             dt=dt,
             tracking_sigma=cfg.tracking_sigma,
             tracking_sigma_yaw=cfg.tracking_sigma_yaw,
+            heading_hold_scale=cfg.heading_hold_scale_rad,
+            path_straight_scale=cfg.path_straight_scale,
             air_time_target=cfg.air_time_target_s,
             stance_time_target=cfg.stance_time_target_s,
             min_command=cfg.air_time_min_command,

@@ -42,6 +42,8 @@ class RewardContext:
     foot_phase_offset: np.ndarray | None = None  # (F,) cycles; 0 / 0.5 for the two diagonal pairs
     tracked_vel: np.ndarray | None = None  # (N, 3) vx, vy, yaw rate averaged over the tracking window
     heading_error: np.ndarray | None = None  # (N,) wrap(heading target − heading), rad (None: no heading mode)
+    heading_hold_scale: float = 0.25  # rad: the e-folding heading error of :func:`heading_hold`
+    path_straight_scale: float = 0.2  # the e-folding cross-speed fraction of :func:`lin_vel_path_straight`
 
     @property
     def track_xy(self) -> np.ndarray:
@@ -232,6 +234,32 @@ def heading_error(c: RewardContext) -> np.ndarray:
     return np.abs(c.heading_error)
 
 
+def heading_hold(c: RewardContext) -> np.ndarray:
+    """exp(−|wrap(heading* − heading)| / ``heading_hold_scale``) in heading mode, else 0.
+
+    The heading price of :func:`heading_error` as a *reward* (use a positive weight w): near the
+    target it falls off linearly at w / scale per radian, like a price of that weight, but it
+    never goes below 0. The total reward is clipped at ≥ 0, and a linear price makes it negative
+    — a zero reward, no gradient — wherever the robot is still turning towards a fresh heading
+    target: with ``heading_error`` −2 and ``lin_vel_path_cross`` −5 that was 94 % of the peer
+    frog's training steps under its gait prior, against 19 % without them.
+    """
+    if c.heading_error is None:
+        return np.zeros(c.commands.shape[0])
+    return np.exp(-np.abs(c.heading_error) / c.heading_hold_scale)
+
+
+def lin_vel_path_straight(c: RewardContext) -> np.ndarray:
+    """exp(−cross / ``path_straight_scale``), cross the fraction of :func:`lin_vel_path_cross`; 0 standing.
+
+    The drift price of :func:`lin_vel_path_cross` as a reward that stays ≥ 0 (positive weight;
+    see :func:`heading_hold`): near a straight path it falls off at weight / scale per unit of
+    cross-speed fraction.
+    """
+    cross = _across_fraction(c, _path_command(c, PATH_HEADING_CLIP))
+    return np.where(_moving(c), np.exp(-cross / c.path_straight_scale), 0.0)
+
+
 def joint_power(c: RewardContext) -> np.ndarray:
     """Σ|q̇·τ| (W), mechanical power of the servos."""
     return np.sum(np.abs(c.joint_vel * c.torques), axis=1)
@@ -257,6 +285,8 @@ REWARD_TERMS: dict[str, RewardFn] = {
     "lin_vel_path_cross": lin_vel_path_cross,
     "lin_vel_path_progress": lin_vel_path_progress,
     "heading_error": heading_error,
+    "heading_hold": heading_hold,
+    "lin_vel_path_straight": lin_vel_path_straight,
 }
 
 
