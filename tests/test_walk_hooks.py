@@ -97,6 +97,45 @@ def test_heading_error_term_hand_computed():
     np.testing.assert_allclose(R.heading_error(_ctx()), 0.0)  # no heading mode (fixed yaw-rate commands) → 0
 
 
+def test_heading_hold_is_the_heading_price_as_a_kernel():
+    err = np.array([0.0, -0.25, np.pi])
+    c = _ctx(heading_error=err, heading_hold_scale=0.25)
+    np.testing.assert_allclose(R.heading_hold(c), [1.0, np.exp(-1.0), np.exp(-4 * np.pi)])
+    np.testing.assert_allclose(R.heading_hold(_ctx()), 0.0)  # no heading mode → 0
+    # near the target its slope is the linear price's: weight / scale per radian
+    small = _ctx(heading_error=np.array([0.0, 0.001, 0.002]), heading_hold_scale=0.25)
+    np.testing.assert_allclose(np.diff(R.heading_hold(small)), -0.001 / 0.25, rtol=0.01)
+
+
+def test_lin_vel_path_straight_is_the_drift_price_as_a_kernel():
+    cmd = np.array([[0.3, 0.0, 0.0], [0.3, 0.0, 0.0], [0.05, 0.0, 0.0]])  # the last is below min_command
+    vel = np.array([[0.3, 0.0, 0.0], [0.3, 0.03, 0.0], [0.05, 0.0, 0.0]])
+    c = make_ctx(3, 2, 4, commands=cmd, lin_vel=vel, heading_error=np.zeros(3), path_straight_scale=0.2)
+    cross = R.lin_vel_path_cross(c)
+    np.testing.assert_allclose(cross[:2], [0.0, 0.1], atol=1e-12)
+    np.testing.assert_allclose(R.lin_vel_path_straight(c), [1.0, np.exp(-0.1 / 0.2), 0.0])  # standing: 0
+
+
+@pytest.mark.testdata
+def test_kernel_prices_keep_the_clipped_reward_above_zero_while_turning(peer_frog_urdf):
+    """A heading target 1 rad off: the linear prices sink the clipped total to 0, the kernels do not."""
+    from t2r.sim.batched import BatchedLocomotionEnv
+
+    def reward(weights):
+        env = BatchedLocomotionEnv(peer_frog_urdf, SimConfig(self_collision=False, rewards=weights), 2, seed=0)
+        td = env.reset()
+        td["observation"] = env.set_commands(np.array([0.2, 0.0, 0.0]), np.array([1.0, -1.0]))
+        td.set("action", torch.zeros(2, env.model.nu))
+        r = env.step(td)["next", "reward"].numpy().ravel()
+        env.close()
+        return r
+
+    linear = reward({"heading_error": -2.0, "lin_vel_path_cross": -5.0})
+    kernels = reward({"heading_hold": 0.5, "lin_vel_path_straight": 1.0})
+    np.testing.assert_allclose(linear, 0.0)
+    assert (kernels > 0).all()
+
+
 @pytest.mark.testdata
 def test_core_reports_the_heading_error_only_in_heading_mode(peer_frog_urdf):
     from t2r.sim.batched import BatchedLocomotionEnv
