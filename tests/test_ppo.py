@@ -199,6 +199,7 @@ def test_critic_warmup_freezes_the_actor():
     # the curve logs the exploration std: frozen through the warm-up (exp(init_log_std)), moved after it
     assert [r["action_std"] for r in warm.curve] == pytest.approx([math.exp(cfg.init_log_std)] * 2)
     assert moved.curve[-1]["action_std"] != pytest.approx(math.exp(cfg.init_log_std), abs=1e-7)
+    assert all(r["zero_reward_frac"] == 0.0 for r in moved.curve)  # the point mass pays exp(−err²) > 0 everywhere
 
 
 def test_resume_equals_uninterrupted(tmp_path):

@@ -243,6 +243,7 @@ def _training_stretches(rows: list[dict[str, Any]], eval_frames: list[int]) -> d
     """Training figures of the iterations since the previous evaluation, by evaluation frame count.
 
     ``train_mean_reward``: the mean reward per control step of those iterations' batches;
+    ``train_zero_reward_frac``: the share of their steps whose (clipped) reward was exactly 0;
     ``train_episode_return``: the mean return of the training episodes they finished (None when
     none did); ``action_std``: the policy's exploration std after the last of them. Beside the validation figures of the same evaluation they tell overfitting (the
     training return rises while the validation return falls) from a learner that does not improve.
@@ -256,6 +257,7 @@ def _training_stretches(rows: list[dict[str, Any]], eval_frames: list[int]) -> d
             continue
         rets = [r["episode_return"] for r in stretch if r["episode_return"] == r["episode_return"]]  # not NaN
         out[f] = {"train_mean_reward": sum(r["mean_reward"] for r in stretch) / len(stretch),
+                  "train_zero_reward_frac": sum(r.get("zero_reward_frac", 0.0) for r in stretch) / len(stretch),
                   "train_episode_return": sum(rets) / len(rets) if rets else None,
                   "action_std": stretch[-1].get("action_std")}
     return out

@@ -441,6 +441,8 @@ def _train(
             "frames": st["frames"],
             "wall_s": st["wall_s"],
             "mean_reward": float(reward.mean()),
+            # steps of exactly zero reward: with a total clipped at ≥ 0, the steps without a learning signal
+            "zero_reward_frac": float((reward == 0).float().mean()),
             "episode_return": float(np.mean(returns)) if returns else float("nan"),
             "lr": st["lr"],
             "kl": float(np.mean(kls)) if kls else float("nan"),
