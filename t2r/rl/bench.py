@@ -245,8 +245,9 @@ def _training_stretches(rows: list[dict[str, Any]], eval_frames: list[int]) -> d
     ``train_mean_reward``: the mean reward per control step of those iterations' batches;
     ``train_zero_reward_frac``: the share of their steps whose (clipped) reward was exactly 0;
     ``train_episode_return``: the mean return of the training episodes they finished (None when
-    none did); ``action_std``: the policy's exploration std after the last of them. Beside the validation figures of the same evaluation they tell overfitting (the
-    training return rises while the validation return falls) from a learner that does not improve.
+    none did); ``action_std``: the policy's exploration std after the last of them. Beside the
+    validation figures of the same evaluation they tell overfitting (the training return rises
+    while the validation return falls) from a learner that does not improve.
     """
     out: dict[int, dict[str, float]] = {}
     prev = 0
