@@ -246,7 +246,7 @@ def heading_hold(c: RewardContext) -> np.ndarray:
     """
     if c.heading_error is None:
         return np.zeros(c.commands.shape[0])
-    return np.exp(-np.abs(c.heading_error) / c.heading_hold_scale)
+    return np.exp(-heading_error(c) / c.heading_hold_scale)
 
 
 def lin_vel_path_straight(c: RewardContext) -> np.ndarray:
@@ -256,8 +256,7 @@ def lin_vel_path_straight(c: RewardContext) -> np.ndarray:
     see :func:`heading_hold`): near a straight path it falls off at weight / scale per unit of
     cross-speed fraction.
     """
-    cross = _across_fraction(c, _path_command(c, PATH_HEADING_CLIP))
-    return np.where(_moving(c), np.exp(-cross / c.path_straight_scale), 0.0)
+    return np.where(_moving(c), np.exp(-lin_vel_path_cross(c) / c.path_straight_scale), 0.0)
 
 
 def joint_power(c: RewardContext) -> np.ndarray:
