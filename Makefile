@@ -20,7 +20,7 @@ $(VENV)/.installed: pyproject.toml infra/setup.sh infra/constraints.txt | $(BIN)
 setup: $(VENV)/.installed
 
 demo: setup
-	$(BIN)/t2r run "frog" --preset quick --out runs/demo
+	$(BIN)/t2r run "frog" --preset quick --workdir runs/demo
 
 test: setup
 	$(BIN)/python -m pytest -m "not slow" -q

@@ -186,29 +186,79 @@ def mesh(
 # ----------------------------------------------------------------------------- t2r run
 @app.command()
 def run(
-    prompt: Annotated[str, typer.Argument(help="1–3 words describing the creature, e.g. frog")],
-    out: Annotated[Path, typer.Option("--out", "-o", help="run folder")] = Path("runs/run"),
-    until: Annotated[str, typer.Option(help="last stage to run: mesh | robot | sim | train")] = "train",
+    prompts: Annotated[list[str], typer.Argument(metavar="PROMPT...", help="1–3 words describing each creature, e.g. frog")],
+    workdir: Annotated[Path, typer.Option("--workdir", "--out", "-o", help="run folder (a rerun takes finished stages from the cache)")] = Path("runs/run"),
+    preference: Annotated[Optional[list[str]], typer.Option("--preference", help="general | velocity | energy (repeatable: one evolution each, evaluations shared)")] = None,
+    until: Annotated[str, typer.Option(help="last stage to run: mesh | robot | sim | evolve | curriculum")] = "evolve",
+    executor: Annotated[Optional[str], typer.Option("--executor", help="where evaluations run: local (process pool) | dask | ray")] = None,
+    address: Annotated[Optional[str], typer.Option("--address", help="existing cluster: tcp://HOST:8786 (dask), ray://HOST:10001 (ray)")] = None,
+    tracking_uri: Annotated[Optional[str], typer.Option("--tracking-uri", help="MLflow store (default sqlite:///WORKDIR/mlflow.db)")] = None,
+    evaluator: Annotated[str, typer.Option("--evaluator", help="ppo (train each robot) | synthetic (a cheap stand-in, for tests)")] = "ppo",
     provider: Annotated[Optional[str], typer.Option(help="mesh provider (default procedural)")] = None,
     seed: Annotated[Optional[int], typer.Option(help="base seed of the mesh candidates")] = None,
     preset: PresetOpt = None, config: ConfigOpt = None, set: SetOpt = None,
     show_config: ShowOpt = False, json_out: JsonOpt = False, debug: DebugOpt = False,
 ) -> None:
-    """The main job: text → mesh → robot → simulation check → PPO training, one folder per stage."""
+    """The pipeline (a Prefect flow of cached stages): text → meshes → URDF banks → standing check → evolution per preference (→ curriculum)."""
     common = Common(preset, config, set, show_config, json_out, debug)
     extra = [f"text2mesh.{k}={v}" for k, v in (("provider", provider), ("seed", seed)) if v is not None]
+    extra += [f"executor.{k}={v}" for k, v in (("kind", executor), ("address", address)) if v is not None]
 
     def body(cfg: Config) -> dict[str, Any]:
-        from t2r.job import STAGES, run_job
+        for p in preference or []:
+            if p not in PREFERENCES:
+                raise InputError(f"--preference {p!r}: unknown; choose from {', '.join(PREFERENCES)}")
+        prefect_environment(workdir, debug)
+        show_progress(common)
+        from flows.pipeline import STAGES, pipeline
 
         if until not in STAGES:
             raise InputError(f"--until {until!r}: choose one of {', '.join(STAGES)}")
-        summary = run_job(prompt, cfg, out, until=until, log=lambda m: info(common, m),
-                          mesh_progress=progress_printer(common), train_progress=train_progress(common))
-        info(common, f"done in {summary['seconds']:.0f}s: stages {', '.join(summary['stages_run'])} → {summary['out']}")
+        summary = pipeline(list(prompts), str(workdir), cfg, list(preference or []) or None, until, evaluator,
+                           None, tracking_uri)
+        info(common, f"done in {summary['wall_s']:.0f}s ({summary['tasks_computed']} tasks computed, "
+                     f"{summary['tasks_cached']} from the cache): stages {', '.join(summary['stages_run'])} "
+                     f"→ {summary['workdir']}")
+        if summary.get("best_robot"):
+            info(common, f"best robot: {summary['best_robot']}")
+        for pref, e in summary.get("evolutions", {}).items():
+            info(common, f"  {pref}: {e['best']['name']} fitness {e['best']['fitness']:.4g}, policy "
+                         f"{e['best'].get('policy')}, figures {e.get('fitness_png')} {e.get('pareto_png')}")
+        if summary.get("tracking_uri"):
+            info(common, f"MLflow: mlflow ui --backend-store-uri {summary['tracking_uri']}  "
+                         f"(experiment {summary['experiment']}, run {summary['parent_run_id']})")
         return summary
 
     execute(common, body, extra)
+
+
+def prefect_environment(workdir: Path, debug: bool) -> None:
+    """Prefect settings for ``t2r run``, before Prefect is imported: an ephemeral server with its
+    database and task results in ``<workdir>/.prefect`` (unless PREFECT_HOME or PREFECT_API_URL
+    is set), its own log lines at WARNING unless ``--debug``, no telemetry."""
+    if not os.environ.get("PREFECT_API_URL") and not os.environ.get("PREFECT_HOME"):
+        home = (workdir / ".prefect").resolve()
+        home.mkdir(parents=True, exist_ok=True)
+        os.environ["PREFECT_HOME"] = str(home)
+    level = "INFO" if debug else "WARNING"
+    os.environ.setdefault("PREFECT_LOGGING_LEVEL", level)
+    os.environ.setdefault("PREFECT_SERVER_LOGGING_LEVEL", level)
+    os.environ.setdefault("PREFECT_SERVER_ANALYTICS_ENABLED", "false")
+    os.environ.setdefault("PREFECT_SERVER_EPHEMERAL_STARTUP_TIMEOUT_SECONDS", "90")
+
+
+def show_progress(common: Common) -> None:
+    """Print the flows' progress lines (logger ``t2r.flows``): stdout, or stderr under --json."""
+    import logging
+
+    logger = logging.getLogger("t2r.flows")
+    if not any(getattr(h, "_t2r", False) for h in logger.handlers):
+        handler = logging.StreamHandler(sys.stderr if common.json else sys.stdout)
+        handler.setFormatter(logging.Formatter("%(message)s"))
+        handler._t2r = True  # type: ignore[attr-defined]
+        logger.addHandler(handler)
+    logger.setLevel(logging.INFO)
+    logger.propagate = False
 
 
 # ----------------------------------------------------------------------------- t2r robot
@@ -343,8 +393,12 @@ def train_progress(common: Common):
             return
         last[0] = now
         ev = f" | eval dist {p.eval['distance_m']:.2f} m" if p.eval and "distance_m" in p.eval else ""
+        s = getattr(p, "stats", None)  # CleanRL's diagnostics of the last update (t2r.rl.update.UpdateStats)
+        diag = (f"  vloss {s.value_loss:.3f} ent {s.entropy:.2f} kl {s.approx_kl:.4f} clip {s.clip_fraction:.2f} "
+                f"ev {s.explained_variance:.2f}") if s is not None else ""
         print(f"[train] {p.frames:>9d}/{p.total_frames} frames  {p.frames_per_s:6.0f} f/s  "
-              f"reward/step {p.mean_reward:.4f}  lr {p.lr:.1e}  ETA {max(p.eta_s, 0.0):5.0f}s{ev}", file=sys.stderr, flush=True)
+              f"reward/step {p.mean_reward:.4f}  lr {p.lr:.1e}{diag}  ETA {max(p.eta_s, 0.0):5.0f}s{ev}",
+              file=sys.stderr, flush=True)
 
     return report
 
@@ -653,6 +707,46 @@ def bench_evolve_cmd(
     execute(common, body)
 
 
+@bench_app.command("fidelity")
+def bench_fidelity_cmd(
+    bank: Annotated[Optional[list[Path]], typer.Option("--bank", "-b", help="part bank: a `t2r robot` output folder or its partbank/ (repeatable)")] = None,
+    robots: Annotated[int, typer.Option("--robots", help="genomes drawn as generation 0 draws them (issue: ≥ 12)")] = 12,
+    seeds: Annotated[str, typer.Option("--seeds", help="PPO seeds, comma-separated (issue: ≥ 2)")] = "0,1",
+    rung: Annotated[Optional[float], typer.Option("--rung", help="short budget as a fraction of the full one (default evolution.multi_fidelity.rungs[0])")] = None,
+    out: Annotated[Path, typer.Option("--out", "-o", help="output folder (fidelity.json, fidelity.png)")] = Path("runs/fidelity"),
+    cache: Annotated[Optional[Path], typer.Option("--cache", help="evaluation archive (default: <first bank>/evaluations)")] = None,
+    evaluator: Annotated[str, typer.Option("--evaluator", help="ppo (train each robot) | synthetic (a cheap stand-in, for tests)")] = "ppo",
+    preset: PresetOpt = None, config: ConfigOpt = None, set: SetOpt = None,
+    show_config: ShowOpt = False, json_out: JsonOpt = False, debug: DebugOpt = False,
+) -> None:
+    """Multi-fidelity check: Spearman ρ between short- and full-budget fitness, and the time successive halving saves."""
+    common = Common(preset, config, set, show_config, json_out, debug)
+
+    def body(cfg: Config) -> dict[str, Any]:
+        from t2r.evolution.fidelity import bench_fidelity
+
+        _check_experiment_args(None, bank)
+        try:
+            seed_list = tuple(int(x) for x in seeds.split(",") if x.strip())
+        except ValueError:
+            raise InputError(f"--seeds {seeds!r}: give integers separated by commas, e.g. 0,1") from None
+        info(common, f"fidelity: {robots} robots × seeds {list(seed_list)}, {evaluator} evaluator")
+        r = bench_fidelity(list(bank), cfg, _experiment_evaluator(evaluator), robots=robots, seeds=seed_list,
+                           rung=rung, out=out, cache=cache, progress=lambda msg: info(common, f"  {msg}"))
+
+        def fmt(x):
+            return "n/a" if x is None else f"{x:.2f}"
+
+        info(common, f"  Spearman ρ short ({r['short_frames']} frames) vs full ({r['full_frames']}): {fmt(r['rho'])} "
+                     f"(pooled {fmt(r['rho_pooled'])}; two full-budget seeds agree at {fmt(r['rho_full_seed_to_seed'])}); "
+                     f"goal ρ ≥ {r['goal_rho']}: {'adopt' if r['adopt'] else 'do not adopt'}")
+        info(common, f"  successive halving keeping {r['keep_fraction']:.0%} would save "
+                     f"{fmt(r['time_saved_fraction'])} of the evaluation time → {r.get('plot')}")
+        return r
+
+    execute(common, body)
+
+
 # ----------------------------------------------------------------------------- t2r experiment
 experiment_app = typer.Typer(help="The paper's comparisons: text vs primitive initialisation, diverse vs single bank.",
                              no_args_is_help=True)
@@ -764,6 +858,76 @@ def experiment_diverse_vs_single(
         return r
 
     execute(common, body, extra)
+
+
+# ----------------------------------------------------------------------------- t2r compare
+@app.command("compare")
+def compare_cmd(
+    workdir: Annotated[Optional[Path], typer.Option("--workdir", "-w", help="a `t2r run` folder holding mlflow.db (default runs/run)")] = None,
+    tracking_uri: Annotated[Optional[str], typer.Option("--tracking-uri", help="tracking store instead: http://HOST:PORT or sqlite:///PATH.db")] = None,
+    experiment: Annotated[Optional[list[str]], typer.Option("--experiment", "-e", help="experiment name (repeatable; default: every experiment)")] = None,
+    out: Annotated[Optional[Path], typer.Option("--out", "-o", help="where compare.png and compare.json go (default: WORKDIR/compare, else runs/compare)")] = None,
+    preset: PresetOpt = None, config: ConfigOpt = None, set: SetOpt = None,
+    show_config: ShowOpt = False, json_out: JsonOpt = False, debug: DebugOpt = False,
+) -> None:
+    """Compare preferences (and experiments) from the MLflow evolution runs: a table and a plot."""
+    common = Common(preset, config, set, show_config, json_out, debug)
+
+    def body(cfg: Config) -> dict[str, Any]:
+        from rich.console import Console
+
+        from t2r.tracking.compare import compare, table
+        from t2r.tracking.mlflow_log import tracking_uri_for
+
+        if workdir is not None and tracking_uri is not None:
+            raise InputError("give --workdir DIR or --tracking-uri URI, not both")
+        uri = tracking_uri or (None if workdir is not None else cfg.tracking.tracking_uri)
+        wd = workdir if workdir is not None else Path("runs/run")  # `t2r run`'s default workdir
+        uri = tracking_uri_for(wd, uri)
+        r = compare(uri, out or (wd / "compare" if uri == tracking_uri_for(wd, None) else Path("runs/compare")),
+                    experiment)
+        Console(file=sys.stderr if common.json else sys.stdout, soft_wrap=True).print(table(r))
+        info(common, f"plot → {r['plot']}")
+        return r
+
+    execute(common, body)
+
+
+# ----------------------------------------------------------------------------- t2r serve
+@app.command("serve")
+def serve_cmd(
+    schedule: Annotated[Path, typer.Argument(metavar="SCHEDULE", help="schedule file, e.g. configs/schedules/nightly.yaml")],
+    api_url: Annotated[Optional[str], typer.Option("--api-url", help="Prefect server API (default $PREFECT_API_URL), e.g. http://127.0.0.1:4200/api")] = None,
+    once: Annotated[bool, typer.Option("--once", help="register, run what is due now, wait for it and exit (schedules stay active)")] = False,
+    dry_run: Annotated[bool, typer.Option("--dry-run", help="check the file and the flows' parameters; contact no server")] = False,
+    pool: Annotated[Optional[str], typer.Option("--pool", help="register on this process work pool for a worker (infra/prefect-worker.sh) and exit")] = None,
+    limit: Annotated[Optional[int], typer.Option("--limit", help="flow runs executed at once here (default: no limit)")] = None,
+    preset: PresetOpt = None, config: ConfigOpt = None, set: SetOpt = None,
+    show_config: ShowOpt = False, json_out: JsonOpt = False, debug: DebugOpt = False,
+) -> None:
+    """Register the schedule file's deployments (cron + parameters each) on a Prefect server and run them."""
+    common = Common(preset, config, set, show_config, json_out, debug)
+
+    def body(cfg: Config) -> dict[str, Any]:
+        if sum([once, dry_run, pool is not None]) > 1:
+            raise InputError("choose at most one of --once, --dry-run, --pool")
+        if api_url:
+            os.environ["PREFECT_API_URL"] = api_url  # before Prefect is imported; flow runs inherit it
+        os.environ.setdefault("PREFECT_SERVER_ANALYTICS_ENABLED", "false")
+        from flows.serve import serve_schedules
+
+        mode = "dry_run" if dry_run else "once" if once else "pool" if pool else "serve"
+        if mode == "serve":
+            info(common, f"serving {schedule} on {api_url or os.environ.get('PREFECT_API_URL') or '?'} (Ctrl-C stops)")
+        r = serve_schedules(schedule, mode, pool=pool, limit=limit)
+        for d in r["deployments"]:
+            info(common, f"  {d['deployment']}: cron {d['cron']} ({d['timezone']}) {d['parameters']}"
+                         + (f" [{d['id']}]" if d.get("id") else ""))
+        info(common, {"dry_run": "checked, nothing registered", "once": "registered; due runs done",
+                      "pool": f"registered on work pool {pool}", "serve": "stopped"}[mode])
+        return r
+
+    execute(common, body)
 
 
 def default_robot_urdf() -> Path:

@@ -507,6 +507,23 @@ class SimConfig(Section):
         return self
 
 
+class EvaluationConfig(Section):
+    """What the held-out evaluation of a trained robot measures (``t2r.rl.protocol``).
+
+    The full protocol (the defaults, ``t2r train``) is the forward test, the command grid and the
+    reachable grid for the policy and for each baseline. The outer loop's fitness needs only the
+    forward test (return, energy, gait bounds) and the policy's reachable grid (velocity term
+    against a robot that does not move), so ``evolution.evaluation`` drops the rest by default:
+    the test then plays 61 episodes instead of ≈ 300.
+    """
+
+    command_grid: bool = Field(True, description="the 27-command grid over the training ranges in validation and "
+                               "test (off: validation scores the forward test alone)")
+    baselines: list[Literal["zero_action", "random_action", "open_loop"]] = Field(
+        default_factory=lambda: ["zero_action", "random_action", "open_loop"],
+        description="baselines played on the test episodes (open_loop only when a gait search ran)")
+
+
 class TerrainConfig(Section):
     """Terrain arena and curriculum (legged_gym lineage; see ``t2r.sim.terrain``).
 
@@ -707,6 +724,11 @@ class EvolutionConfig(Section):
     workers: int = Field(1, ge=1, description="evaluation processes (spawned; 1 = evaluate in this process)")
     multi_fidelity: MultiFidelityConfig = Field(default_factory=MultiFidelityConfig)
     inherit_weights: bool = Field(False, description="a child starts from its parent's policy (opt-in)")
+    evaluation: EvaluationConfig = Field(
+        default_factory=lambda: EvaluationConfig(command_grid=False, baselines=[]),
+        description="what each robot's held-out evaluation plays (fitness needs the forward test and the "
+        "policy's reachable grid only; the full protocol's extras multiply an evaluation's cost by ≈ 5)",
+    )
 
     @model_validator(mode="after")
     def _sizes(self) -> EvolutionConfig:
@@ -736,18 +758,41 @@ class PreferenceConfig(Section):
 
 
 class TrackingConfig(Section):
-    """MLflow tracking."""
+    """MLflow tracking (see :mod:`t2r.tracking.mlflow_log`)."""
 
     enabled: bool = True
-    tracking_uri: str = "sqlite:///mlflow.db"
+    tracking_uri: str | None = Field(
+        None, description="sqlite:///PATH.db or http://HOST:PORT (None: sqlite:///<workdir>/mlflow.db)")
     experiment: str = "text2robot"
+    robot_artifacts: bool = Field(True, description="log each robot's URDF folder (meshes) and training metrics")
+    policies: Literal["none", "best", "all"] = Field("best", description="which robots' policy files to log")
 
 
 class ExecutorConfig(Section):
-    """Prefect task runner selection."""
+    """Where a flow's tasks (the evaluations) run: see ``flows.runners.make_task_runner``.
 
-    runner: Literal["thread", "process", "ray", "dask"] = "thread"
-    max_workers: int = Field(2, ge=1)
+    ``local``: a Prefect process pool on this machine (evaluations in processes, so timeouts
+    can stop blocking C/torch code); ``dask`` / ``ray``: a temporary local cluster, or the one
+    at ``address`` (``tcp://host:8786`` for Dask, ``ray://host:10001`` or ``auto`` for Ray).
+    """
+
+    kind: Literal["local", "dask", "ray"] = "local"
+    address: str | None = Field(None, description="attach to this cluster (None: start a local one)")
+    max_workers: int | None = Field(None, ge=1, description="processes / local-cluster workers (None: the cores)")
+    cpus_per_task: float = Field(1.0, gt=0, description="CPUs one evaluation needs (Ray num_cpus, Dask CPU resource)")
+    gpus_per_task: float = Field(0.0, ge=0, description="GPUs one evaluation needs (Ray num_gpus, Dask GPU resource)")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _legacy_runner(cls, data: Any) -> Any:
+        """Accept the old ``runner: thread|process|ray|dask`` key (thread/process → local)."""
+        if isinstance(data, dict) and "runner" in data:
+            data = dict(data)
+            runner = data.pop("runner")
+            if runner not in ("thread", "process", "ray", "dask"):
+                raise ValueError(f"executor.runner {runner!r}: use executor.kind local|dask|ray")
+            data.setdefault("kind", "local" if runner in ("thread", "process") else runner)
+        return data
 
 
 class Config(Section):
@@ -758,6 +803,7 @@ class Config(Section):
     geometry: GeometryConfig = Field(default_factory=GeometryConfig)
     sim: SimConfig = Field(default_factory=SimConfig)
     terrain: TerrainConfig = Field(default_factory=TerrainConfig)
+    evaluation: EvaluationConfig = Field(default_factory=EvaluationConfig)
     ppo: PPOConfig = Field(default_factory=PPOConfig)
     dmc: DmcConfig = Field(default_factory=DmcConfig)
     evolution: EvolutionConfig = Field(default_factory=EvolutionConfig)

@@ -47,3 +47,21 @@ def meshy_decimated(meshy_stls) -> list:
     from t2r.util.meshops import simplify
 
     return [simplify(load_mesh_file(p, ImportConfig()), 10_000) for p in meshy_stls]
+
+
+@pytest.fixture(scope="session")
+def prefect_harness(tmp_path_factory):
+    """One temporary Prefect API (SQLite) for every flow test of the session (it takes ~10 s to start).
+
+    Task results (the cache) go to a session folder; yields the API URL and that folder, which a
+    test running a flow in a subprocess passes on as PREFECT_API_URL and
+    PREFECT_RESULTS_LOCAL_STORAGE_PATH.
+    """
+    from prefect.settings import PREFECT_API_URL, PREFECT_RESULTS_LOCAL_STORAGE_PATH, temporary_settings
+    from prefect.testing.utilities import prefect_test_harness
+
+    os.environ.setdefault("PREFECT_SERVER_ANALYTICS_ENABLED", "false")
+    storage = tmp_path_factory.mktemp("prefect-results")
+    with prefect_test_harness(server_startup_timeout=90):
+        with temporary_settings({PREFECT_RESULTS_LOCAL_STORAGE_PATH: storage}):
+            yield {"api_url": PREFECT_API_URL.value(), "storage": storage}

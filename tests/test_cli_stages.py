@@ -98,14 +98,26 @@ def test_train_dmc(tmp_path):
 
 
 def test_run_until_sim(tmp_path):
+    """``t2r run`` runs the pipeline flow (ephemeral Prefect, SQLite MLflow in the workdir); --json
+    prints only its summary."""
     out = tmp_path / "run"
-    summary = last_json(t2r("run", "frog", "-p", "smoke", "--out", str(out), "--until", "sim", "--json"))
+    summary = last_json(t2r("run", "frog", "-p", "smoke", "--workdir", str(out), "--until", "sim", "--json"))
     assert summary["stages_run"] == ["mesh", "robot", "sim"]
     sim = summary["stages"]["sim"]
     assert sim["finite"] and not sim["fell"] and sim["base_height_m"] > 0.02
-    for f in ("config.json", "run.json", "sim.json", "mesh/report.json", "mesh/contact_sheet.png", "robot/robot.urdf"):
+    for key in ("workdir", "tracking_uri", "experiment", "parent_run_id", "best_robot", "tasks_computed",
+                "tasks_cached", "wall_s"):
+        assert key in summary, key
+    assert summary["workdir"] == str(out.resolve()) and summary["tasks_computed"] == 3 and summary["tasks_cached"] == 0
+    assert summary["tracking_uri"] == f"sqlite:///{out.resolve()}/mlflow.db" and summary["parent_run_id"]
+    robot = out / "robots" / "frog"
+    assert summary["best_robot"] == str(robot / "robot" / "robot.urdf")
+    for f in ("config.json", "run.json", "mlflow.db"):
         assert (out / f).exists(), f
+    for f in ("sim.json", "mesh/report.json", "mesh/contact_sheet.png", "robot/robot.urdf", "robot/partbank"):
+        assert (robot / f).exists(), f
     assert json.loads((out / "config.json").read_text())["preset"] == ["smoke"]
+    assert json.loads((out / "run.json").read_text())["tasks_computed"] == 3
 
 
 def test_terrain_picture(tmp_path):

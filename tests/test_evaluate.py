@@ -222,9 +222,8 @@ def test_learning_curve_plot_marks_the_kept_policy(tmp_path):
     assert purple(c) > 30 and purple(b) == 0
 
 
-@pytest.mark.testdata
-def test_locomotion_eval_validation_return_weighs_every_episode(peer_frog_urdf):
-    """val_mean_return = the mean return over all validation episodes: the forward tests + the grid's."""
+def frog_actor_and_envs(urdf):
+    """An untrained small actor for the frog and a factory of its batched envs (seed 3)."""
     torch = pytest.importorskip("torch")
     from t2r.config import SimConfig
     from t2r.rl.networks import make_actor_critic
@@ -232,12 +231,18 @@ def test_locomotion_eval_validation_return_weighs_every_episode(peer_frog_urdf):
 
     torch.manual_seed(0)
     cfg = SimConfig(self_collision=False)
-    probe = BatchedLocomotionEnv(peer_frog_urdf, cfg, 1, seed=0)
+    probe = BatchedLocomotionEnv(urdf, cfg, 1, seed=0)
     ac = make_actor_critic(probe.observation_spec["observation"].shape[-1], probe.action_spec, hidden=[16])
     probe.close()
+    return ac.actor, lambda n: BatchedLocomotionEnv(urdf, cfg, n, seed=3)
+
+
+@pytest.mark.testdata
+def test_locomotion_eval_validation_return_weighs_every_episode(peer_frog_urdf):
+    """val_mean_return = the mean return over all validation episodes: the forward tests + the grid's."""
+    actor, envs = frog_actor_and_envs(peer_frog_urdf)
     grid = np.array([[0.2, 0.0, 0.0], [0.0, 0.0, 0.5]])
-    m = ev.locomotion_eval(lambda n: BatchedLocomotionEnv(peer_frog_urdf, cfg, n, seed=3), ac.actor,
-                           speed_limit=5.4, seconds=1.0, grid=grid, forward_episodes=3)
+    m = ev.locomotion_eval(envs, actor, speed_limit=5.4, seconds=1.0, grid=grid, forward_episodes=3)
     assert len(m["grid"]) == 2
     assert m["val_mean_return"] == pytest.approx((3 * m["mean_return"] + 2 * m["grid_mean_return"]) / 5)
     assert m["mean_return"] != m["grid_mean_return"]
@@ -255,3 +260,31 @@ def test_foot_slip_averages_the_sampled_contacts():
     assert ev.mean_or_none([None, 0.2, 0.4]) == pytest.approx(0.3) and ev.mean_or_none([None]) is None
     with pytest.raises(InputError, match="foot_slip"):
         ev.Trajectory(**{**_traj().__dict__, "foot_slip": slip[:10]})
+
+
+def test_standing_reachable_error_is_a_motionless_robots_error():
+    """The analytic normaliser equals mean_command_error of a robot that never moves, over the reachable grid."""
+    T = 400
+    errs = []
+    for cmd in ev.reachable_grid():
+        tr = _traj(T=T, speed=0.0, cmd=tuple(cmd))
+        tr = ev.Trajectory(**{**tr.__dict__, "yaw_rate": np.zeros(T)})
+        errs.append(ev.mean_command_error(tr, skip=100))
+    assert len(errs) == 45
+    assert ev.standing_reachable_error() == pytest.approx(float(np.mean(errs)), rel=1e-12)
+    assert ev.standing_reachable_error() == pytest.approx(0.2519, abs=1e-4)
+
+
+@pytest.mark.testdata
+def test_locomotion_eval_without_the_command_grid(peer_frog_urdf):
+    """play_grid=False plays no grid: no grid keys, validation scores the forward test alone, the
+    actions are those of the full evaluation (the log-probability is off only while evaluating)."""
+    actor, envs = frog_actor_and_envs(peer_frog_urdf)
+    full = ev.locomotion_eval(envs, actor, speed_limit=5.4, seconds=0.5, grid=np.array([[0.2, 0.0, 0.0]]),
+                              forward_episodes=2)
+    bare = ev.locomotion_eval(envs, actor, speed_limit=5.4, seconds=0.5, forward_episodes=2, play_grid=False)
+    assert "grid" not in bare and "vel_error_mps" not in bare and "grid_mean_return" not in bare
+    assert bare["val_mean_return"] == bare["mean_return"] == pytest.approx(full["mean_return"], rel=1e-9)
+    assert bare["distance_m"] == pytest.approx(full["distance_m"], rel=1e-9)
+    probabilistic = [m for m in actor.modules() if hasattr(m, "return_log_prob")]
+    assert probabilistic and all(m.return_log_prob for m in probabilistic)  # restored for training

@@ -167,6 +167,25 @@ def test_initial_population_draws_the_banks_variants_first(rng):
     assert sum(o == "initial:mix" for _, o in more) == 10 and len({g.hash() for g, _ in more}) == 70
 
 
+def test_with_lower_lengths_only_no_two_genomes_build_the_same_robot(rng):
+    """The assembly lengthens the lower limbs only: with length_levels ("lower",) the upper length
+    step stays 0 everywhere, so distinct genomes are distinct robots (no evaluation is wasted)."""
+    def robot(g):  # what assemble_urdf reads: every gene except the upper length step
+        return (g.body, g.upper.source, g.upper.axis, g.lower.source, g.lower.length_step, g.lower.axis)
+
+    variants = variant_genomes(("ant", "bug"), levels=("lower",))
+    assert len(variants) == 60 and len({robot(g) for g in variants}) == 60
+    pop = [g for g, _ in initial_population(rng, ("ant", "bug"), 90, levels=("lower",))]  # 30 random mixes
+    assert len({robot(g) for g in pop}) == len({g.hash() for g in pop}) == 90
+    assert {g.upper.length_step for g in pop} == {0} and len({g.lower.length_step for g in pop}) == 10
+    ctx = OperatorContext(designs=("ant", "bug"))
+    cfg = EvolutionConfig()
+    for i in range(2000):
+        a, b = pop[i % 90], pop[(i * 7 + 3) % 90]
+        child, _ = mutate(a, rng, ctx, cfg.mutation) if i % 2 else crossover(a, b, rng, 0.5, cfg.crossover)
+        assert child.upper.length_step == 0
+
+
 def test_operator_registries_and_probability_checks():
     assert set(MUTATIONS) == {"limb_length", "limb_shape", "body_shape", "joint_axis", "none"}
     assert set(CROSSOVERS) == {"joint", "limb"}

@@ -1,6 +1,7 @@
 """The PPO evaluator on a real part bank (one crafted design, built cheaply), with the trainer
 replaced by a stub: URDF assembly into the work folder, banks spread over folders, the summary →
-Evaluation mapping, every exception a failure; and a mutation reaching all four legs."""
+Evaluation mapping, every exception a failure, the continuation of a lower rung's checkpoint; and a
+mutation reaching all four legs."""
 
 from __future__ import annotations
 
@@ -62,12 +63,14 @@ def test_summary_mapping(tmp_path):
     assert bare.ok and bare.velocity_term == 0.0 and bare.metrics["energy_term_missing"]
     none = summary_to_evaluation("h", {"eval": {"mean_return": None}}, cfg, urdf=None, wall_s=0.0)
     assert none.failure == "training summary has no test mean_return"
-    # with the reachable grid: 1 − error / standing still's error (standing = 0, perfect = 1)
+    # with the reachable grid: 1 − error / a motionless robot's error (standing = 0, perfect = 1)
     s = fake_summary(tmp_path / "none", 100, write=False)
-    s["eval"]["reachable_vel_error_mps"] = 0.05
-    s["baselines"]["zero_action"]["reachable_vel_error_mps"] = 0.2
+    s["eval"]["reachable_vel_error_mps"] = 0.063
     reach = summary_to_evaluation("h", s, cfg, urdf=None, wall_s=0.0)
-    assert reach.velocity_term == pytest.approx(0.75) and reach.metrics["velocity_term_source"] == "reachable_grid_vs_standing"
+    assert reach.velocity_term == pytest.approx(1 - 0.063 / 0.2519, abs=1e-3)
+    assert reach.metrics["velocity_term_source"] == "reachable_grid_vs_standing"
+    s["baselines"]["zero_action"]["reachable_vel_error_mps"] = 0.2  # a played baseline's drift does not move it
+    assert summary_to_evaluation("h", s, cfg, urdf=None, wall_s=0.0).velocity_term == reach.velocity_term
     s["eval"]["reachable_vel_error_mps"] = 0.3  # worse than standing still
     assert summary_to_evaluation("h", s, cfg, urdf=None, wall_s=0.0).velocity_term == 0.0
 
@@ -94,10 +97,55 @@ def test_ppo_evaluator_assembles_trains_and_maps(banks, tmp_path, monkeypatch):
     assert json.loads((tmp_path / "work" / "robot" / "genome.json").read_text()) == g.model_dump(mode="json")
     assert (tmp_path / "work" / "bank" / "designs" / "twin.json").exists()  # the spread designs, gathered
     assert seen["init_policy"] == tmp_path / "parent.pt" and ev.metrics["init_policy_used"] is True
-    assert ev.metrics["resumed_from_checkpoint"] is False  # the runner cannot continue a checkpoint yet
+    assert ev.metrics["resumed_from_checkpoint"] is False  # no checkpoint in the work dir: trained from scratch
     assert Path(ev.policy).exists()
     short = PPOEvaluator()(g, [a, b], cfg, tmp_path / "work", budget_frames=1250)
     assert seen["frames"] == 1250 and short.frames == 1250 and seen["init_policy"] is None
+
+
+def test_a_survivor_of_a_lower_rung_continues_from_its_checkpoint(banks, tmp_path, monkeypatch):
+    """Successive halving: the genome's work dir holds the checkpoint of its 25 % rung, so the full budget
+    continues it (resume_from) instead of training from scratch; a checkpoint that does not fit retrains."""
+    from t2r.errors import InputError
+    from t2r.rl import runner
+
+    calls = []
+
+    def train_robot(robot, cfg, out_dir, progress=None, bank=None, init_policy=None, resume_from=None):
+        out = Path(out_dir)
+        calls.append({"frames": cfg.ppo.total_frames, "resume_from": resume_from, "init_policy": init_policy})
+        if resume_from is not None and cfg.ppo.gamma != 0.99:
+            raise InputError(f"{resume_from}: the checkpoint was trained with another PPO config")
+        summary = fake_summary(out, cfg.ppo.total_frames)
+        (out / "checkpoint.pt").write_bytes(b"stub")  # what the real train_robot leaves behind
+        (out / "config.json").write_text(json.dumps(cfg.model_dump(mode="json")))
+        (out / "metrics.json").write_text(json.dumps({**summary, "init": {"inherited_from": str(init_policy)}
+                                                      if init_policy else None}))
+        return summary
+
+    monkeypatch.setattr(runner, "train_robot", train_robot)
+    a, _ = banks
+    g = RobotGenome.uniform("sprawl", 2, "y")
+    cfg = load_config(overrides=["evolution.inner_frames=4000"])
+    work = tmp_path / "w"
+    parent = tmp_path / "parent.pt"
+    low = PPOEvaluator()(g, [a], cfg, work, budget_frames=1000, init_policy=parent)
+    assert low.ok and low.metrics["resumed_from_checkpoint"] is False and calls[-1]["resume_from"] is None
+    assert calls[-1]["init_policy"] == parent
+    full = PPOEvaluator()(g, [a], cfg, work, init_policy=parent)
+    assert full.ok and full.frames == 4000 and full.metrics["resumed_from_checkpoint"] is True
+    assert calls[-1] == {"frames": 4000, "resume_from": work / "train", "init_policy": None}
+    assert full.metrics["resumed_from_frames"] == 1000 and full.metrics["init_policy_used"] is True
+    # the work dir now holds the full budget: a re-evaluation (cache lost) does not continue it
+    again = PPOEvaluator()(g, [a], cfg, work)
+    assert again.metrics["resumed_from_checkpoint"] is False and calls[-1]["resume_from"] is None
+    # a checkpoint that does not fit the config: train from scratch, say why
+    PPOEvaluator()(g, [a], cfg, tmp_path / "w2", budget_frames=1000)
+    other = load_config(overrides=["evolution.inner_frames=4000", "ppo.gamma=0.9"])
+    ev = PPOEvaluator()(g, [a], other, tmp_path / "w2")
+    assert ev.ok and ev.metrics["resumed_from_checkpoint"] is False
+    assert "another PPO config" in ev.metrics["resume_error"]
+    assert [c["resume_from"] is not None for c in calls[-2:]] == [True, False]
 
 
 def test_ppo_evaluator_turns_every_error_into_a_failure(banks, tmp_path, monkeypatch):

@@ -1,32 +1,62 @@
-"""The Prefect flow runs the stages as tasks, and a rerun takes them from the cache."""
+"""The pipeline flow (``t2r run``): stages as cached tasks; an identical rerun computes nothing and
+takes a fraction of the time; a changed preference reuses every mesh and URDF bank."""
 
 from __future__ import annotations
 
-import pytest
-from prefect.testing.utilities import prefect_test_harness
+import time
 
-from flows.text_to_robot import text_to_robot
+import pytest
+
+from t2r.config import load_config
+
+pytestmark = pytest.mark.integration  # a Prefect API server (the shared session harness)
+
+PIPE = ["text2mesh.candidates=1", "evolution.initial_population=4", "evolution.top_k=3", "evolution.children=2",
+        "evolution.generations=1", "executor.max_workers=2"]
+GEOMETRY_TASKS = ("text-to-mesh", "mesh-to-urdf-bank", "standing-check")
 
 
 @pytest.fixture(scope="module")
-def prefect_server():
-    with prefect_test_harness(server_startup_timeout=60):
-        yield
+def runs(prefect_harness, tmp_path_factory):
+    """First run, identical rerun, and a rerun with another preference, on one workdir."""
+    from flows.pipeline import pipeline
+
+    wd = str(tmp_path_factory.mktemp("pipeline") / "run")
+    cfg = load_config(["smoke"], None, PIPE)
+    got = {}
+    for name, prefs in (("first", ["velocity"]), ("again", ["velocity"]), ("energy", ["energy"])):
+        t0 = time.perf_counter()
+        got[name] = pipeline(["frog"], wd, cfg, prefs, "evolve", "synthetic")
+        got[name]["measured_s"] = time.perf_counter() - t0
+        print(f"pipeline run {name}: {got[name]['measured_s']:.1f} s, {got[name]['tasks_computed']} tasks computed")
+    return got
 
 
-def test_flow_runs_and_reruns_from_cache(prefect_server, tmp_path, monkeypatch):
-    import t2r.text2mesh.pipeline as pipeline
+def test_first_run_summary(runs):
+    s = runs["first"]
+    for key in ("workdir", "tracking_uri", "experiment", "parent_run_id", "best_robot", "tasks_computed",
+                "tasks_cached", "wall_s", "stages", "stages_run"):
+        assert key in s, key
+    assert s["stages_run"] == ["mesh", "robot", "sim", "evolve"]
+    assert s["stages"]["sim"]["finite"] and s["stages"]["robot"]["strategy"]
+    assert s["stages"]["evolve"]["velocity"]["evaluated"] >= 4
+    assert s["tasks_computed"] == 3 + s["stages"]["evolve"]["velocity"]["evaluations_computed"]
+    assert s["tracking_uri"].startswith("sqlite:///") and s["best_robot"].endswith(".urdf")
 
-    out = tmp_path / "flow"
-    first = text_to_robot("frog", str(out), ["smoke"], ["text2mesh.candidates=1"], until="sim")
-    assert first["mesh"]["n_passed"] == 1 and first["robot"]["strategy"]
-    assert first["sim"]["finite"]
-    calls = []
-    original = pipeline.generate_candidates
-    monkeypatch.setattr(pipeline, "generate_candidates", lambda *a, **k: calls.append(1) or original(*a, **k))
-    second = text_to_robot("frog", str(out), ["smoke"], ["text2mesh.candidates=1"], until="sim")
-    assert calls == []  # the mesh stage came from the cache
-    assert second["robot"]["urdf_sha256"] == first["robot"]["urdf_sha256"]
-    # a changed PPO setting does not invalidate the geometry caches
-    third = text_to_robot("frog", str(out), ["smoke"], ["text2mesh.candidates=1", "ppo.lr=1e-4"], until="robot")
-    assert calls == [] and third["robot"]["urdf"] == first["robot"]["urdf"]
+
+def test_identical_rerun_computes_nothing_fast(runs):
+    first, again = runs["first"], runs["again"]
+    assert again["tasks_computed"] == 0, again["tasks"]
+    assert again["tasks_cached"] == 3  # mesh, bank, standing check; the evolution is complete on disk
+    assert again["stages"]["evolve"]["velocity"]["evaluations_computed"] == 0
+    assert again["best_robot"] == first["best_robot"]
+    assert again["measured_s"] <= 0.10 * first["measured_s"], (again["measured_s"], first["measured_s"])
+
+
+def test_preference_change_reuses_meshes_and_banks(runs):
+    s = runs["energy"]
+    for name in GEOMETRY_TASKS:
+        assert s["tasks"][name] == {"computed": 0, "cached": 1, "failed": 0}, (name, s["tasks"])
+    assert s["stages"]["robot"]["urdf_sha256"] == runs["first"]["stages"]["robot"]["urdf_sha256"]
+    evo = s["stages"]["evolve"]["energy"]
+    assert evo["evaluations_cached"] >= 4  # generation 0 is the velocity run's generation 0: shared archive

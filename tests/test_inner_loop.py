@@ -89,6 +89,14 @@ def test_baselines_play_the_test_episodes_with_and_without_the_prior(peer_frog_u
     assert base["zero_action"]["mean_joint_power_w"] < base["open_loop"]["mean_joint_power_w"]
     again = proto.baselines()
     assert again["open_loop"]["distance_m"] == base["open_loop"]["distance_m"]  # same test episodes
+    # evaluation.baselines chooses which are played (the evolution presets play none)
+    from t2r.config import EvaluationConfig
+
+    only = LocomotionProtocol(peer_frog_urdf, sim, 0, hand_prior(), grid=False,
+                              evaluation=EvaluationConfig(baselines=["open_loop"])).baselines()
+    assert set(only) == {"open_loop"} and only["open_loop"]["distance_m"] == base["open_loop"]["distance_m"]
+    assert LocomotionProtocol(peer_frog_urdf, sim, 0, hand_prior(), grid=False,
+                              evaluation=EvaluationConfig(baselines=[])).baselines() == {}
 
 
 def test_init_actor_hook_and_weight_inheritance(tmp_path):

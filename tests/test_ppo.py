@@ -351,3 +351,68 @@ def test_critic_lr_is_a_fixed_group_of_its_own(tmp_path):
     other = train(PointMassEnv(16), cfg.model_copy(update={"critic_lr": 1e-4}), seed=2)
     ca, cb = (r.critic.state_dict() for r in (res, other))
     assert not all(torch.equal(ca[k], cb[k]) for k in ca)
+
+
+def _scored_by_weights(draw_rng: bool = False):
+    """An eval_fn whose score is a function of the actor's weights (and, optionally, one that draws from
+    the global torch RNG, as an evaluation with random episodes would)."""
+
+    def eval_fn(actor, frames):
+        if draw_rng:
+            torch.rand(3)
+        w = sum(float(v.double().sum()) for k, v in actor.state_dict().items() if k.endswith("weight"))
+        return {"score": w}
+
+    return eval_fn
+
+
+@pytest.mark.parametrize("eval_every,draw_rng", [(640, True), (0, False), (960, True)])
+def test_continuing_a_finished_run_to_a_larger_budget_equals_the_straight_run(tmp_path, eval_every, draw_rng):
+    """Successive halving's continuation: a finished 50 % run, continued with total_frames = 100 %, is the 100 %
+    run — same weights, curve, evaluations and kept policy; its final evaluation is replayed only when the
+    longer run evaluates at that frame too (eval_every 640), else dropped (0: end only; 960: not due at 640)."""
+    cfg = PPOConfig(total_frames=16 * 20 * 4, keep_best="score", **TINY)
+    half = cfg.model_copy(update={"total_frames": 16 * 20 * 2})
+    kw = dict(seed=1, eval_every=eval_every)
+    full = train(PointMassEnv(16), cfg, eval_fn=_scored_by_weights(draw_rng), **kw)
+    short = train(PointMassEnv(16), half, eval_fn=_scored_by_weights(draw_rng), checkpoint_dir=tmp_path, **kw)
+    assert short.frames == 640 and short.evals[-1]["frames"] == 640  # the short run's own final evaluation
+    more = train(PointMassEnv(16), cfg, eval_fn=_scored_by_weights(draw_rng), resume_from=tmp_path, **kw)
+    assert more.frames == full.frames == 1280 and more.iterations == full.iterations == 4
+    pf, pm = _params(full), _params(more)
+    assert all(torch.equal(pf[k], pm[k]) for k in pf), [k for k in pf if not torch.equal(pf[k], pm[k])]
+    assert [e["frames"] for e in more.evals] == [e["frames"] for e in full.evals]
+    assert [e["score"] for e in more.evals] == [e["score"] for e in full.evals]
+    assert more.best_eval["frames"] == full.best_eval["frames"] and more.lr == full.lr
+    assert [r["mean_reward"] for r in more.curve] == [r["mean_reward"] for r in full.curve]
+    assert [r["eval"] is None for r in more.curve] == [r["eval"] is None for r in full.curve]
+
+
+def test_continuation_reaches_the_fresh_frame_count_and_trains_no_frame_twice(tmp_path):
+    """A budget that is not a multiple of the batch: the continuation stops where a fresh run does."""
+    seen = []
+    cfg = PPOConfig(total_frames=1000, **TINY)  # batches of 320: a fresh run does 4 (1280 frames)
+    fresh = train(PointMassEnv(16), cfg, seed=0)
+    train(PointMassEnv(16), cfg.model_copy(update={"total_frames": 250}), seed=0, checkpoint_dir=tmp_path)
+    more = train(PointMassEnv(16), cfg, seed=0, resume_from=tmp_path, progress=seen.append)
+    assert fresh.frames == more.frames == 1280 and [p.frames for p in seen] == [640, 960, 1280]
+    assert [r["iteration"] for r in more.curve] == [1, 2, 3, 4]
+    # the diagnostics reach the progress callback
+    assert all(p.stats is not None and math.isfinite(p.stats.value_loss) and p.stats.lr == p.lr for p in seen)
+
+
+def test_resume_refuses_another_config(tmp_path):
+    from t2r.errors import InputError
+
+    cfg = PPOConfig(total_frames=320, **TINY)
+    train(PointMassEnv(16), cfg, seed=0, checkpoint_dir=tmp_path)
+    with pytest.raises(InputError, match="ppo.gamma"):
+        train(PointMassEnv(16), cfg.model_copy(update={"gamma": 0.9, "total_frames": 640}), seed=0,
+              resume_from=tmp_path)
+    with pytest.raises(InputError, match="networks differ"):
+        train(PointMassEnv(16), cfg.model_copy(update={"hidden": [8]}), seed=0, resume_from=tmp_path)
+    with pytest.raises(InputError, match="seed"):
+        train(PointMassEnv(16), cfg, seed=1, resume_from=tmp_path)
+    ok = train(PointMassEnv(16), cfg.model_copy(update={"total_frames": 640, "log_every_iters": 2}), seed=0,
+               resume_from=tmp_path)
+    assert ok.frames == 640

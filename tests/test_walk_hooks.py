@@ -17,7 +17,7 @@ from t2r.rl.ppo import train
 from t2r.sim import rewards as R
 
 from reward_ctx import make_ctx, params
-from t2r.sim.observations import clock_features, diagonal_phase_offsets, policy_obs_dim
+from t2r.sim.observations import clock_features, policy_obs_dim
 
 torch.set_num_threads(1)
 
@@ -147,10 +147,8 @@ def test_core_reports_the_heading_error_only_in_heading_mode(peer_frog_urdf):
     env.close()
 
 
-def test_clock_features_offsets_and_obs_dim():
+def test_clock_features_and_obs_dim():
     np.testing.assert_allclose(clock_features(np.array([0.0, 0.25])), [[0.0, 1.0], [1.0, 0.0]], atol=1e-12)
-    xy = np.array([[0.05, 0.14], [-0.1, 0.15], [0.06, -0.15], [-0.1, -0.15]])  # FL, RL, FR, RR
-    np.testing.assert_array_equal(diagonal_phase_offsets(xy), [0.0, 0.5, 0.5, 0.0])
     assert policy_obs_dim(8, SimConfig()) == 36 and policy_obs_dim(8, SimConfig(gait_clock_hz=2.0)) == 38
 
 
@@ -161,7 +159,6 @@ def test_clock_in_batched_env_and_task(peer_frog_urdf):
 
     cfg = SimConfig(gait_clock_hz=2.0)
     env = BatchedLocomotionEnv(peer_frog_urdf, cfg, 2, seed=0)
-    np.testing.assert_array_equal(env.core.foot_phase_offset, [0.0, 0.5, 0.5, 0.0])
     td = env.reset()
     assert td["observation"].shape == (2, 38)
     torch.testing.assert_close(td["observation"][:, -2:], torch.tensor([[0.0, 1.0]] * 2))

@@ -2,8 +2,9 @@
 
 The key is ``<genome hash>_<inner hash>`` (``_f<frames>`` appended for a short multi-fidelity
 budget). The inner hash covers what changes an evaluation — the ``sim``, ``ppo`` (with the
-evolution's frame budget in ``total_frames``) and ``terrain`` sections, the evaluator's identity
-and whether weights are inherited — and not the preference: the PPO reward is the same under
+evolution's frame budget in ``total_frames``) and ``terrain`` sections, what the evaluation plays
+(``evolution.evaluation``), the evaluator's identity and whether weights are inherited — and not
+the preference: the PPO reward is the same under
 every preference (energy and velocity enter through selection), so runs with different
 preferences share their evaluations. A record also holds the part ids the genome used; when a
 design was rebuilt since, the record is stale and :meth:`Archive.get` misses.
@@ -38,6 +39,7 @@ def inner_config(cfg: Config, evaluator_id: str) -> dict[str, Any]:
         "sim": cfg.sim.model_dump(mode="json"),
         "ppo": ppo,
         "terrain": cfg.terrain.model_dump(mode="json"),
+        "evaluation": cfg.evolution.evaluation.model_dump(mode="json"),
         "evaluator": evaluator_id,
         "inherit_weights": bool(cfg.evolution.inherit_weights),
     }

@@ -116,27 +116,43 @@ def genome_of(data: dict[str, Any]) -> RobotGenome:
     return RobotGenome.model_validate(data)
 
 
-def variant_genomes(designs: tuple[str, ...], steps: int = LENGTH_STEPS) -> list[RobotGenome]:
-    """Every design's augmentation variants: uniform genomes over length steps × axes."""
-    return [RobotGenome.uniform(d, s, a) for d in designs for s in range(steps) for a in AXES]
+def _fixed(step: int, level: str, levels: tuple[str, ...]) -> int:
+    """A limb level's length step, 0 where the level is not one that lengthens (``length_levels``)."""
+    return step if level in levels else 0
 
 
-def random_mix(rng: np.random.Generator, designs: tuple[str, ...], steps: int = LENGTH_STEPS) -> RobotGenome:
-    """A genome with every gene drawn uniformly (body, and each level's part, length and axis)."""
+def variant_genomes(designs: tuple[str, ...], steps: int = LENGTH_STEPS,
+                    levels: tuple[str, ...] = ("upper", "lower")) -> list[RobotGenome]:
+    """Every design's augmentation variants: one design's parts over length steps × axes.
+
+    A level not in ``levels`` keeps length step 0: the assembly lengthens the lower limbs only, so
+    with ``levels = ("lower",)`` (the loop's default) no two genomes build the same robot."""
+    return [RobotGenome(body=d, upper=LimbGene(source=d, length_step=_fixed(s, "upper", levels), axis=a),
+                        lower=LimbGene(source=d, length_step=_fixed(s, "lower", levels), axis=a))
+            for d in designs for s in range(steps) for a in AXES]
+
+
+def random_mix(rng: np.random.Generator, designs: tuple[str, ...], steps: int = LENGTH_STEPS,
+               levels: tuple[str, ...] = ("upper", "lower")) -> RobotGenome:
+    """A genome with every gene drawn uniformly (body, and each level's part, length and axis; a level
+    not in ``levels`` keeps length step 0)."""
     def pick(seq):
         return seq[int(rng.integers(len(seq)))]
 
-    def limb() -> LimbGene:
-        return LimbGene(source=pick(designs), length_step=int(rng.integers(steps)), axis=pick(AXES))
+    def limb(level: str) -> LimbGene:
+        return LimbGene(source=pick(designs), length_step=_fixed(int(rng.integers(steps)), level, levels),
+                        axis=pick(AXES))
 
     body = pick(designs)
-    return RobotGenome(body=body, upper=limb(), lower=limb())
+    return RobotGenome(body=body, upper=limb("upper"), lower=limb("lower"))
 
 
 def initial_population(rng: np.random.Generator, designs: tuple[str, ...], n: int, mix_fraction: float = 0.0,
-                       steps: int = LENGTH_STEPS) -> list[tuple[RobotGenome, str]]:
-    """``n`` distinct genomes of generation 0 with their origin (``initial:variant`` or ``initial:mix``)."""
-    variants = variant_genomes(designs, steps)
+                       steps: int = LENGTH_STEPS,
+                       levels: tuple[str, ...] = ("upper", "lower")) -> list[tuple[RobotGenome, str]]:
+    """``n`` distinct genomes of generation 0 with their origin (``initial:variant`` or ``initial:mix``);
+    ``levels``: the limb levels whose length step varies (see :func:`variant_genomes`)."""
+    variants = variant_genomes(designs, steps, levels)
     n_mix = max(round(n * mix_fraction), n - len(variants))
     order = rng.permutation(len(variants))[: n - n_mix]
     out = [(variants[int(i)], "initial:variant") for i in order]
@@ -144,7 +160,7 @@ def initial_population(rng: np.random.Generator, designs: tuple[str, ...], n: in
     tries = 0
     while len(out) < n and tries < 100 * n:
         tries += 1
-        g = random_mix(rng, designs, steps)
+        g = random_mix(rng, designs, steps, levels)
         if g.hash() not in seen:
             seen.add(g.hash())
             out.append((g, "initial:mix"))
@@ -352,7 +368,8 @@ def _generation(run: _Run, g: int, fp: str, prev: dict[str, Any] | None) -> dict
         records: dict[str, dict] = {}
         children = []
         for genome, origin in initial_population(rng, run.ctx.designs, evo.initial_population,
-                                                 evo.initial_mix_fraction, run.ctx.length_steps):
+                                                 evo.initial_mix_fraction, run.ctx.length_steps,
+                                                 run.ctx.length_levels):
             h = genome.hash()
             genomes[h] = genome.model_dump(mode="json")
             children.append({"hash": h, "kind": "initial", "operator": origin, "parents": []})
@@ -383,13 +400,17 @@ def _report(run: _Run, state: dict, generations: int, wall: float | None, resume
 
 def run_evolution(banks: BankSet | list[str | Path], cfg: Config, out: str | Path, evaluator: Evaluator, *,
                   cache: str | Path | None = None, progress: Progress | None = None,
-                  plots: bool = True, pool: EvaluationPool | None = None) -> dict[str, Any]:
+                  plots: bool = True, pool: EvaluationPool | None = None,
+                  step: Callable[[int, Callable[[], dict[str, Any]]], dict[str, Any]] | None = None) -> dict[str, Any]:
     """Evolve robots from ``banks`` into ``out`` (resuming what is there); returns the summary.
 
     ``cache`` is the archive folder (default ``<first bank>/evaluations``); ``plots`` False skips
     ``fitness.png`` and ``pareto.png`` (about a second of matplotlib); ``pool`` is an open
     :class:`EvaluationPool` to use (its evaluator, banks and config must be this run's; default:
-    one of ``evolution.workers`` processes, opened and closed here). See the module
+    one of ``evolution.workers`` processes, opened and closed here; anything with its ``map(jobs,
+    on_done)`` and ``close()``, e.g. an orchestrator's task pool); ``step`` wraps the making of
+    each new generation: ``step(g, compute)`` must return ``compute()`` (an orchestrator runs it
+    as one subflow per generation). See the module
     docstring for the algorithm and :func:`t2r.evolution.outputs.write_outputs` for the files.
     """
     from t2r.evolution.outputs import write_outputs
@@ -438,7 +459,9 @@ def run_evolution(banks: BankSet | list[str | Path], cfg: Config, out: str | Pat
         for g in range(len(states), evo.generations + 1):
             tg = time.perf_counter()
             run.gen_computed = run.gen_cached = 0
-            state = _generation(run, g, fp, states[-1] if states else None)
+            prev = states[-1] if states else None
+            compute = lambda g=g, prev=prev: _generation(run, g, fp, prev)  # noqa: E731
+            state = compute() if step is None else step(g, compute)
             _write_generation(run, state)
             states.append(state)
             wall = round(time.perf_counter() - tg, 3)

@@ -53,7 +53,13 @@ def run_job(evaluator: Evaluator, job: Job, banks: list[Path], cfg: Config) -> E
 
 
 def _worker_init() -> None:
-    """One compute thread per worker process: the pool, not the libraries, uses the cores."""
+    """One compute thread per worker process: the pool, not the libraries, uses the cores. Library
+    deprecation notices stay out of the user's terminal (a spawned process shows those that torchrl
+    raises on import, e.g. of its Ray weight updaters once Ray is installed)."""
+    import warnings
+
+    warnings.filterwarnings("ignore", category=DeprecationWarning)
+    warnings.filterwarnings("ignore", category=FutureWarning)
     for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
         os.environ.setdefault(var, "1")
     if "torch" in sys.modules:

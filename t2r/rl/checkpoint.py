@@ -5,10 +5,12 @@ both load with ``torch.load(path, weights_only=True)``:
 
 - a **policy file** (:func:`save_policy`): actor state dict (the observation normaliser's
   mean/var/count are buffers inside it) + the network config needed to rebuild it;
-- a **training checkpoint** (:func:`save_checkpoint`): actor, critic and loss-module state,
-  optimizer state, lr, counters, learning curve, torch/numpy/python RNG states and, when the
-  env supports the snapshot protocol, the env's state — enough for resume to reproduce the
-  uninterrupted run.
+- a **training checkpoint** (:func:`save_checkpoint`): actor and critic state, optimizer state,
+  the train state (:class:`t2r.rl.state.TrainState`, flattened: lr, counters, learning curve,
+  evaluations, keep-best, patience, torch/numpy/python RNG states and, after a finished run, its
+  final evaluation), the network meta, the seed, the PPO config it was trained with (a resume
+  checks it) and, when the env supports the snapshot protocol, the env's state — enough for
+  resume to reproduce the uninterrupted run, and for a finished run to continue to a larger budget.
 
 Writes go to a temporary sibling and are renamed into place.
 """

@@ -11,8 +11,9 @@ Conventions: commands and base velocities are in the robot's heading (body-yaw) 
 
 from __future__ import annotations
 
+import contextlib
 from dataclasses import dataclass, field
-from typing import Any, Mapping, Sequence
+from typing import Any, Iterator, Mapping, Sequence
 
 import numpy as np
 
@@ -364,6 +365,13 @@ def mean_command_error(traj: Trajectory, skip: int = 0, lever_m: float = YAW_LEV
     return float(np.linalg.norm(err))
 
 
+def standing_reachable_error(lever_m: float = YAW_LEVER_M) -> float:
+    """The :func:`reachable_grid`'s mean error of a robot that does not move: the mean of ‖(vx, vy, lever·yaw)‖
+    over its commands (what the zero-action baseline measures, up to its drift)."""
+    g = reachable_grid() * np.array([1.0, 1.0, lever_m])
+    return float(np.mean(np.linalg.norm(g, axis=1)))
+
+
 def command_grid(vx_max: float, vy_max: float, yaw_max: float, levels: int = 3) -> np.ndarray:
     """A fixed grid of commands covering ±ranges: ``levels`` values per axis → (levels³, 3) (vx, vy, yaw)."""
     if levels < 1:
@@ -392,6 +400,20 @@ def first_done_index(done: np.ndarray) -> int:
     """Samples to keep from a (T,) done flag: up to and including the first True (all if none)."""
     idx = np.flatnonzero(np.asarray(done, dtype=bool).reshape(-1))
     return int(idx[0]) + 1 if idx.size else int(np.asarray(done).reshape(-1).shape[0])
+
+
+@contextlib.contextmanager
+def _without_log_prob(actor) -> Iterator[None]:
+    """Deterministic evaluation needs no log-probability: switch it off on the actor's probabilistic
+    modules for the duration (the same actions, about half the actor's cost)."""
+    mods = [m for m in actor.modules() if getattr(m, "return_log_prob", False)] if hasattr(actor, "modules") else []
+    for m in mods:
+        m.return_log_prob = False
+    try:
+        yield
+    finally:
+        for m in mods:
+            m.return_log_prob = True
 
 
 # --------------------------------------------------------------------------- batched locomotion env
@@ -446,7 +468,7 @@ def record_batched(
             core.commands.cmd[:, 3] = 0.0 if heading is None else np.broadcast_to(heading, (n,))
             qpos, qvel = env.qpos_qvel()
             td["observation"] = torch.as_tensor(core.observe(qpos, qvel), dtype=td["observation"].dtype)
-        with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+        with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC), _without_log_prob(actor):
             for _ in range(steps):
                 td = env.step(actor(td))
                 nxt = td["next"]
@@ -559,8 +581,12 @@ def locomotion_eval(
     forward_episodes: int = FORWARD_EPISODES,
     slip_every: int = SLIP_EVERY,
     reachable: bool = False,
+    play_grid: bool = True,
 ) -> dict[str, Any]:
     """The `--json` eval block for a robot: forward test + command-grid tracking error.
+
+    With ``play_grid`` False the grid is not played: the keys it makes are absent and
+    ``val_mean_return`` is the forward test's ``mean_return``.
 
     With ``reachable``, also the :func:`reachable_grid` (45 commands a robot of this size can
     follow, held fixed for ``seconds``): ``reachable_vel_error_mps`` is the mean over its
@@ -595,6 +621,11 @@ def locomotion_eval(
     terms = rows[0]["reward_terms"]
     out["reward_terms"] = {k: float(np.mean([r["reward_terms"][k] for r in rows])) for k in terms}
     env.close()
+    if not play_grid:
+        out["val_mean_return"] = out["mean_return"]
+        if reachable:
+            out.update(reachable_eval(make_env, actor, seconds=seconds, speed_limit=speed_limit))
+        return out
     if grid is None:
         rg = env.core.ranges
         grid = command_grid(rg.lin_vel_x, rg.lin_vel_y, rg.ang_vel_yaw, levels=3)

@@ -24,7 +24,7 @@ from typing import Any, Callable
 
 import torch
 
-from t2r.config import SimConfig, TerrainConfig
+from t2r.config import EvaluationConfig, SimConfig, TerrainConfig
 from t2r.errors import InputError
 from t2r.rl.evaluate import TEST_SEED, VALIDATION_SEED, forward_test, locomotion_eval
 
@@ -57,8 +57,11 @@ class LocomotionProtocol:
     """Envs, episodes, evaluations and baselines of one robot (see the module doc)."""
 
     def __init__(self, urdf: str | Path, sim: SimConfig, seed: int, prior=None, *, vx: float = 0.3,
-                 seconds: float | None = None, grid: bool = True, terrain: TerrainConfig | None = None) -> None:
+                 seconds: float | None = None, grid: bool = True, terrain: TerrainConfig | None = None,
+                 evaluation: EvaluationConfig | None = None) -> None:
         self.urdf, self.sim, self.seed, self.prior = Path(urdf), sim, int(seed), prior
+        #: what validation and test measure (the command grid, which baselines)
+        self.evaluation = evaluation if evaluation is not None else EvaluationConfig()
         #: with ``terrain.kind == "curriculum"`` training runs on the arena with promotion/demotion
         self.terrain = terrain if terrain is not None and terrain.kind == "curriculum" else None
         self.terrain_env = None  # the TerrainEnv of training, once built
@@ -159,7 +162,7 @@ class LocomotionProtocol:
             return forward_test(envs, actor, speed_limit=self.sim.velocity, vx=self.vx, seconds=self.seconds)
         reach = self.prior.reach_xy() if self.prior is not None else None
         return locomotion_eval(envs, actor, speed_limit=self.sim.velocity, vx=self.vx, seconds=self.seconds,
-                               reach_xy=reach, reachable=reachable)
+                               reach_xy=reach, reachable=reachable, play_grid=self.evaluation.command_grid)
 
     def validate(self, actor, _frames: int = 0) -> dict[str, Any]:
         """The validation evaluation (chooses the kept policy)."""
@@ -170,13 +173,14 @@ class LocomotionProtocol:
         return self.evaluate(actor, TEST_SEED, reachable=self.grid)
 
     def baselines(self, *, forward_only: bool = False) -> dict[str, dict[str, Any]]:
-        """``zero_action``, ``random_action`` and (with a prior) ``open_loop`` on the test episodes."""
+        """The ``evaluation.baselines`` (``zero_action``, ``random_action``, ``open_loop`` — the latter only
+        with a prior) on the test episodes."""
         probe = self.make_env(1)
         spec = probe.action_spec
         probe.close()
         out: dict[str, dict[str, Any]] = {}
         for name, (kind, with_prior) in BASELINES.items():
-            if with_prior and self.prior is None:
+            if name not in self.evaluation.baselines or (with_prior and self.prior is None):
                 continue
             t0 = time.perf_counter()
             row = self.evaluate(ScriptedActor(spec, kind, self.seed), TEST_SEED, reachable=self.grid and not forward_only,

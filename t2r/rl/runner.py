@@ -2,8 +2,9 @@
 
 Outputs in ``out_dir`` (atomic: built in a temporary sibling, renamed on success):
 ``policy.pt`` (actor state dict with the observation normaliser; ``torch.load(weights_only=True)``),
-``checkpoint.pt`` (resumable), ``metrics.json`` (learning curve + evaluation), ``reward_curve.png``,
-``config.json`` (the full resolved config) and, with ``sim.gait_prior.enabled``, ``gait_prior.json``.
+``checkpoint.pt`` (resumable; ``train_robot(resume_from=...)`` continues it to a larger budget),
+``metrics.json`` (learning curve + evaluation), ``reward_curve.png``, ``config.json`` (the full
+resolved config) and, with ``sim.gait_prior.enabled``, ``gait_prior.json``.
 """
 
 from __future__ import annotations
@@ -68,6 +69,7 @@ def resolve_robot(robot: str | Path, bank: str | Path | None = None, cfg: Config
 def train_robot(
     robot: str | Path, cfg: Config, out_dir: str | Path, progress: Callable | None = None,
     bank: str | Path | None = None, init_policy: str | Path | None = None,
+    resume_from: str | Path | None = None,
 ) -> dict[str, Any]:
     """Train PPO on the batched locomotion env of ``robot``; evaluate; write outputs; return the summary.
 
@@ -76,25 +78,81 @@ def train_robot(
     the gait search ran, ``open_loop``) on the same test episodes (:mod:`t2r.rl.protocol`).
     ``init_policy`` is a ``policy.pt`` whose weights start the actor (weight inheritance; its
     observation and action sizes must match, else :class:`InputError`).
+
+    ``resume_from`` (a ``checkpoint.pt``, or the output folder of an earlier ``train_robot``; it may be
+    ``out_dir`` itself) continues that training of the same robot and config to this config's
+    ``ppo.total_frames``: a finished run of a smaller budget trains on (successive halving's
+    continuation), an interrupted one resumes; the frames already trained are not trained again,
+    and with the env's snapshot the result equals a straight run of the full budget. The earlier
+    run's gait prior (``gait_prior.json``) is reused instead of searched again. The summary then
+    has ``resumed_from`` {``checkpoint``, ``frames``}.
     """
     from t2r.rl.protocol import LocomotionProtocol
 
     urdf = resolve_robot(robot, bank, cfg)
+    previous = continuation_of(resume_from, urdf, cfg) if resume_from is not None else None
+    if previous is not None and init_policy is not None:
+        raise InputError("train_robot: pass init_policy (a fresh start) or resume_from (a continuation), not both")
     sim = cfg.sim
     t0 = time.perf_counter()
-    prior = gait_prior_for(urdf, sim, progress)
-    proto = LocomotionProtocol(urdf, sim, cfg.ppo.seed, prior, terrain=cfg.terrain)
+    prior_file = previous["dir"] / "gait_prior.json" if previous is not None else None
+    if prior_file is not None and sim.gait_prior.enabled and prior_file.is_file():
+        from t2r.sim.gait_prior import GaitPrior
+
+        prior = GaitPrior.load(prior_file)  # the continued run's env and baselines need the same prior
+    else:
+        prior = gait_prior_for(urdf, sim, progress)
+    proto = LocomotionProtocol(urdf, sim, cfg.ppo.seed, prior, terrain=cfg.terrain, evaluation=cfg.evaluation)
     extra: dict[str, Any] = {"robot": str(urdf), "action_source": proto.action_source}
     files: dict[str, Callable[[Path], Any]] = {}
     if prior is not None:
         extra["gait_prior"] = {"wall_s": round(time.perf_counter() - t0, 2), "use": sim.gait_prior.use,
                                "speeds": {k: round(p.speed, 4) for k, p in prior.patterns.items()}}
         files["gait_prior.json"] = prior.save
-    init = proto.init_actor(progress) if init_policy is None else inherit_weights(init_policy)
+    if previous is not None:
+        extra["resumed_from"] = {"checkpoint": str(previous["checkpoint"]), "frames": previous["frames"]}
+        init = None  # the checkpoint holds the networks (cloned or inherited when that run started)
+    else:
+        init = proto.init_actor(progress) if init_policy is None else inherit_weights(init_policy)
     meta = prior_policy_meta(prior, sim) if proto.env_prior is not None else None
     return _train_and_write(proto.training_env, cfg, out_dir, proto.validate, progress, extra, robot_keys=True,
                             files=files, policy_extra=meta, t0=t0, test_fn=proto.test,
-                            baselines_fn=proto.baselines, init_actor=init, after_fn=proto.terrain_summary)
+                            baselines_fn=proto.baselines, init_actor=init, after_fn=proto.terrain_summary,
+                            resume_from=None if previous is None else previous["checkpoint"])
+
+
+def continuation_of(resume_from: str | Path, urdf: Path, cfg: Config) -> dict[str, Any]:
+    """Check that ``resume_from`` (a checkpoint or a training folder) continues ``urdf`` under ``cfg``.
+
+    Returns ``{"checkpoint", "dir", "frames"}``. :class:`InputError` when there is no checkpoint, when
+    it was trained for a larger ``ppo.total_frames`` than this config's, or when the folder's
+    ``config.json``/``metrics.json`` say it trained another robot or another sim/terrain config (the
+    PPO config is checked by the trainer: only ``total_frames`` and logging may change).
+    """
+    from t2r.rl.checkpoint import CHECKPOINT_NAME, load_checkpoint
+
+    path = Path(resume_from)
+    ckpt_path = path / CHECKPOINT_NAME if path.is_dir() else path
+    ckpt = load_checkpoint(ckpt_path)
+    frames = int(ckpt.get("frames", 0))
+    budget = int((ckpt.get("ppo_config") or {}).get("total_frames", frames))
+    if budget > cfg.ppo.total_frames:
+        raise InputError(f"{ckpt_path}: trained for ppo.total_frames {budget}, more than this config's "
+                         f"{cfg.ppo.total_frames}; a continuation only grows the budget")
+    folder = ckpt_path.parent
+    config_file, metrics_file = folder / "config.json", folder / "metrics.json"
+    if config_file.is_file():
+        saved = json.loads(config_file.read_text())
+        mine = cfg.model_dump(mode="json")
+        diff = [k for k in ("sim", "terrain") if saved.get(k) != mine.get(k)]
+        if diff:
+            raise InputError(f"{ckpt_path}: trained with another {' and '.join(diff)} config than this one; "
+                             "continue with the config it was trained with")
+    if metrics_file.is_file():
+        trained = json.loads(metrics_file.read_text()).get("robot")
+        if trained is not None and Path(trained).resolve() != Path(urdf).resolve():
+            raise InputError(f"{ckpt_path}: trained robot {trained}, not {urdf}; continue the same robot")
+    return {"checkpoint": ckpt_path, "dir": folder, "frames": frames}
 
 
 def inherit_weights(policy: str | Path) -> Callable:
@@ -191,11 +249,12 @@ def _train_and_write(env_fn, cfg: Config, out_dir, eval_fn, progress, extra: dic
                      files: dict[str, Callable[[Path], Any]] | None = None, policy_extra: dict | None = None,
                      t0: float | None = None, test_fn: Callable[[Any], dict] | None = None,
                      baselines_fn: Callable[[], dict] | None = None, init_actor: Callable | None = None,
-                     after_fn: Callable[[Any], dict] | None = None) -> dict:
+                     after_fn: Callable[[Any], dict] | None = None, resume_from: Path | None = None) -> dict:
     """Train, then write the policy, metrics.json, config.json and the curve plot atomically into ``out_dir``.
 
     With ``test_fn``, the summary's ``eval`` is ``test_fn(returned actor)``: held-out test episodes (with
     ``ppo.keep_best`` the validation episodes chose the policy; ``kept.validation`` has their figures).
+    ``checkpoint.pt`` (written at the end) is what a later ``train_robot(resume_from=...)`` continues.
     """
     from t2r.rl.ppo import train
     from t2r.viz.plots import plot_learning_curve
@@ -206,7 +265,7 @@ def _train_and_write(env_fn, cfg: Config, out_dir, eval_fn, progress, extra: dic
         for name, write in (files or {}).items():
             write(tmp / name)
         result = train(env_fn, cfg.ppo, progress=progress, checkpoint_dir=tmp, eval_fn=eval_fn,
-                       policy_extra=policy_extra, init_actor=init_actor)
+                       policy_extra=policy_extra, init_actor=init_actor, resume_from=resume_from)
         held_out = test_fn is not None  # the returned policy on test episodes, where the baselines play
         if held_out:
             final = dict(test_fn(result.actor))

@@ -38,8 +38,8 @@ from t2r.config import SimConfig
 from t2r.robot.model import build_scene, scene_index
 from t2r.sim.commands import heading_yaw_command
 from t2r.sim.gait_prior import GaitPrior
-from t2r.sim.core import LocomotionCore, SpawnFn, env_generators, foot_xy
-from t2r.sim.observations import diagonal_phase_offsets, yaw_from_quat
+from t2r.sim.core import LocomotionCore, SpawnFn, env_generators
+from t2r.sim.observations import yaw_from_quat
 
 _FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS.value
 
@@ -80,8 +80,7 @@ class BatchedLocomotionEnv(EnvBase):
         self.model: mujoco.MjModel = self._physics.model.ptr
         self.index = scene_index(scene, self._physics)
         self._seed = cfg.seed if seed is None else seed
-        offsets = diagonal_phase_offsets(foot_xy(scene, self._physics))
-        self.core = LocomotionCore(n, self.index, cfg, env_generators(self._seed, n), spawn_fn, offsets, gait_prior)
+        self.core = LocomotionCore(n, self.index, cfg, env_generators(self._seed, n), spawn_fn, gait_prior)
         m = self.model
         self.nthreads = int(nthreads or cfg.nthreads)
         self._datas = [mujoco.MjData(m) for _ in range(self.nthreads)]

@@ -32,14 +32,6 @@ def env_generators(seed: int, n: int, start: int = 0) -> list[np.random.Generato
     return [np.random.default_rng([seed, i]) for i in range(start, start + n)]
 
 
-def foot_xy(scene, physics) -> np.ndarray:
-    """(F, 2) xy of the feet (leaf links) relative to the base at the model's default pose, m."""
-    physics.forward()
-    feet = physics.bind(scene.robot.feet).xpos[:, :2]
-    base = physics.bind(scene.robot.base).xpos[:2]
-    return np.asarray(feet - base)
-
-
 def default_spawn(env_index: int, rng: np.random.Generator) -> tuple[float, float, float]:
     """Spawn every env at the origin of a flat plane."""
     return 0.0, 0.0, 0.0
@@ -67,7 +59,6 @@ class LocomotionCore:
         cfg: SimConfig,
         rngs: list[np.random.Generator],
         spawn_fn: SpawnFn | None = None,
-        foot_phase_offset: np.ndarray | None = None,
         gait_prior: GaitPrior | None = None,
     ) -> None:
         if len(rngs) != n:
@@ -91,7 +82,6 @@ class LocomotionCore:
             # the clock the policy sees is the prior's
             self.clock_hz = float(gait_prior.freq_hz)
         self.gait_prior = gait_prior
-        self.foot_phase_offset = np.zeros(f) if foot_phase_offset is None else np.asarray(foot_phase_offset, float)
         self.term_names = tuple(REWARD_TERMS)
         self.actions = np.zeros((n, j))
         self.last_actions = np.zeros((n, j))

@@ -132,13 +132,3 @@ def policy_obs_dim(n_joints: int, cfg: SimConfig, gait_prior=None) -> int:
     :class:`~t2r.sim.gait_prior.GaitPrior` or None)."""
     extra = len(gait_prior.patterns) if gait_prior is not None and cfg.gait_prior.observe_weights else 0
     return obs_dim(n_joints) + (2 if cfg.gait_clock_hz > 0 else 0) + extra
-
-
-def diagonal_phase_offsets(foot_xy: np.ndarray) -> np.ndarray:
-    """Trot phase offsets (cycles) from foot positions (F, 2) in the base frame.
-
-    Feet with x·y ≥ 0 (front-left, rear-right) get 0, the other diagonal 0.5.
-    """
-    xy = np.asarray(foot_xy, dtype=np.float64).reshape(-1, 2)
-    xy = xy - xy.mean(0)
-    return np.where(xy[:, 0] * xy[:, 1] >= 0, 0.0, 0.5)

@@ -21,9 +21,9 @@ from dm_env import specs
 
 from t2r.config import SimConfig
 from t2r.robot.model import Scene, build_scene, scene_index
-from t2r.sim.core import LocomotionCore, SpawnFn, StepResult, env_generators, foot_xy
+from t2r.sim.core import LocomotionCore, SpawnFn, StepResult, env_generators
 from t2r.sim.gait_prior import GaitPrior
-from t2r.sim.observations import diagonal_phase_offsets, policy_obs_dim
+from t2r.sim.observations import policy_obs_dim
 
 
 class LocomotionTask(composer.Task):
@@ -77,8 +77,8 @@ class LocomotionTask(composer.Task):
         if self.core is None:
             index = scene_index(self._scene, physics)
             rngs = env_generators(self._seed, 1, self._env_index)
-            offsets = diagonal_phase_offsets(foot_xy(self._scene, physics))
-            self.core = LocomotionCore(1, index, self.cfg, rngs, self._spawn_fn, offsets, self._gait_prior)
+            physics.forward()  # derived quantities of the default pose before the first reset
+            self.core = LocomotionCore(1, index, self.cfg, rngs, self._spawn_fn, self._gait_prior)
         template = physics.model.qpos0.copy()
         qpos, qvel = self.core.reset(np.array([0]), template)
         self.set_state(physics, qpos[0], qvel[0])

@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Any, Sequence
 
 import matplotlib
+import matplotlib.ticker
 import numpy as np
 
 matplotlib.use("Agg")
@@ -34,6 +35,7 @@ def plot_fitness(by_generation: Sequence[dict[str, Any]], path: str | Path, titl
     ax.plot(gens, [r["best"] for r in by_generation], marker="o", label="best")
     ax.plot(gens, [r["mean"] for r in by_generation], marker=".", label="mean")
     ax.set_xlabel("generation")
+    ax.xaxis.set_major_locator(matplotlib.ticker.MaxNLocator(integer=True))
     ax.set_ylabel("fitness")
     ax.legend()
     return _save(fig, ax, path, title or "fitness per generation")
@@ -85,3 +87,17 @@ def plot_generations(runs: dict[str, Sequence[dict[str, Any]]], path: str | Path
     ax.set_xlabel("generation")
     ax.set_ylabel("fitness")
     return _save(fig, ax, path, title or "fitness per generation", legend_size=8)
+
+
+def plot_fidelity(rows: Sequence[dict[str, Any]], path: str | Path, rho: float | None = None) -> Path:
+    """Short- vs full-budget fitness of each robot, one colour per PPO seed (``t2r bench fidelity``)."""
+    path = Path(path)
+    fig, ax = plt.subplots(figsize=(5.5, 4.5))
+    for seed in sorted({r["seed"] for r in rows}):
+        mine = [r for r in rows if r["seed"] == seed]
+        ax.scatter([r["short_fitness"] for r in mine], [r["full_fitness"] for r in mine], s=22, alpha=0.7,
+                   label=f"seed {seed}")
+    ax.set_xlabel("fitness at the short budget")
+    ax.set_ylabel("fitness at the full budget")
+    title = "short vs full budget" + (f" (Spearman ρ {rho:.2f})" if rho is not None else "")
+    return _save(fig, ax, path, title, legend_size=8)
