@@ -82,3 +82,22 @@ def test_internal_error_exit_1_and_debug_traceback(monkeypatch):
     assert "Traceback" not in result.output
     result = runner.invoke(app, ["mesh", "frog", "--out", "/tmp/x", "--debug"])
     assert result.exit_code == 1 and "Traceback" in result.output
+
+
+def test_child_processes_of_the_cli_keep_library_deprecations_quiet(monkeypatch):
+    """Evaluation processes import torchrl, whose import-time DeprecationWarnings a child attributes
+    to __main__ (shown by default): the CLI's environment silences them for every process it starts."""
+    import os
+    import subprocess
+    import sys
+
+    from t2r.cli import quiet_libraries
+
+    monkeypatch.delenv("PYTHONWARNINGS", raising=False)
+    code = ("import warnings; warnings.warn_explicit('old API', DeprecationWarning, '<frozen abc>', 106, "
+            "module='__main__'); warnings.warn_explicit('real', UserWarning, 'lib.py', 1, module='lib')")
+    loud = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=dict(os.environ))
+    assert "old API" in loud.stderr  # what a child printed before
+    quiet_libraries(False)
+    quiet = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=dict(os.environ))
+    assert "old API" not in quiet.stderr and "real" in quiet.stderr
