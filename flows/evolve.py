@@ -113,6 +113,17 @@ def run_evolve(banks: list[str], out: str | Path, cfg: Config, **kwargs: Any) ->
     return evolve.with_options(task_runner=make_runner(cfg.executor))(list(map(str, banks)), str(out), cfg, **kwargs)
 
 
+@flow(name="evolve-on-executor", log_prints=False)
+def evolve_on_executor(banks: list[str], out: str, cfg: Config, evaluator: str = "ppo",
+                       evaluator_options: dict[str, Any] | None = None, cache: str | None = None,
+                       eval_timeout_s: float | None = DEFAULT_TIMEOUT_S, plots: bool = True) -> dict[str, Any]:
+    """:func:`evolve` as a deployment (``t2r serve``'s ``flow: evolve``): a flow's task runner is fixed
+    where the flow is defined, so this one runs :func:`evolve` as a subflow on the runner of
+    ``cfg.executor`` (:func:`run_evolve`), as ``t2r run`` does."""
+    return run_evolve(banks, out, cfg, evaluator=evaluator, evaluator_options=evaluator_options, cache=cache,
+                      eval_timeout_s=eval_timeout_s, plots=plots)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--bank", action="append", required=True)

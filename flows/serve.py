@@ -41,7 +41,7 @@ from t2r.errors import InputError
 #: Short flow names usable in schedule files (module:attribute, imported on use).
 FLOWS: dict[str, str] = {
     "text_to_robot": "flows.text_to_robot:text_to_robot",
-    "evolve": "flows.evolve:evolve",
+    "evolve": "flows.evolve:evolve_on_executor",  # evolve on cfg.executor's task runner
     "curriculum": "flows.curriculum:curriculum",
     "compare_preferences": "flows.compare:compare_preferences",
     "experiment": "flows.experiment:experiment",

@@ -165,12 +165,12 @@ def test_deployment_registered_triggered_and_completed(prefect_server, tmp_path)
         reg = serve_schedules(sched, "once")  # register here (the CLI below registers again, idempotently)
         assert reg["mode"] == "once" and reg["api_url"] == prefect_server and reg["deployments"][0]["id"]
         assert not out.exists()  # nothing was due: the cron is at 02:30
-        dep = asyncio.run(read(lambda c: c.read_deployment_by_name("evolve/nightly-synthetic")))
+        dep = asyncio.run(read(lambda c: c.read_deployment_by_name("evolve-on-executor/nightly-synthetic")))
         assert [s.schedule.cron for s in dep.schedules] == ["30 2 * * *"]
         assert dep.schedules[0].schedule.timezone == "Europe/Zurich" and dep.schedules[0].active
         assert dep.parameters["evaluator"] == "synthetic" and dep.parameters["cfg"]["evolution"]["generations"] == 0
-        assert "t2r" in dep.tags and dep.entrypoint == "flows.evolve.evolve"
-        run = run_deployment("evolve/nightly-synthetic", timeout=0)  # a run due now, for the runner below
+        assert "t2r" in dep.tags and dep.entrypoint == "flows.evolve.evolve_on_executor"
+        run = run_deployment("evolve-on-executor/nightly-synthetic", timeout=0)  # a run due now, for the runner below
 
     served = subprocess.run(serve, env=env, capture_output=True, text=True, timeout=120, cwd=tmp_path)
     assert served.returncode == 0, served.stderr[-2000:]
@@ -189,5 +189,5 @@ def test_deployment_registered_triggered_and_completed(prefect_server, tmp_path)
             serve_schedules(sched, "pool", pool="t2r-process")
         asyncio.run(read(lambda c: c.create_work_pool(WorkPoolCreate(name="t2r-process", type="process"))))
         serve_schedules(sched, "pool", pool="t2r-process")
-        dep = asyncio.run(read(lambda c: c.read_deployment_by_name("evolve/nightly-synthetic")))
+        dep = asyncio.run(read(lambda c: c.read_deployment_by_name("evolve-on-executor/nightly-synthetic")))
     assert dep.work_pool_name == "t2r-process" and dep.schedules[0].schedule.cron == "30 2 * * *"
