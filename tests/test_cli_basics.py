@@ -101,3 +101,21 @@ def test_child_processes_of_the_cli_keep_library_deprecations_quiet(monkeypatch)
     quiet_libraries(False)
     quiet = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=dict(os.environ))
     assert "old API" not in quiet.stderr and "real" in quiet.stderr
+
+
+def test_importing_the_simulation_keeps_the_warning_filters():
+    """dm-control's composer turns on every DeprecationWarning when imported; t2r imports it so that
+    the process's filters stay as they were (else torchrl's notices reach the terminal)."""
+    import os
+    import subprocess
+    import sys
+
+    loud = "any(f[0] == 'always' and f[2] is DeprecationWarning and f[3] is None for f in warnings.filters)"
+    code = ("import warnings; import t2r.robot.model, t2r.sim.task, t2r.sim.batched; "
+            f"print({loud}); import dm_control.composer.environment; print({loud})")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True,
+                         env={**os.environ, "MUJOCO_GL": "egl"})
+    assert out.stdout.split() == ["False", "False"]  # a later plain import finds the module loaded
+    raw = subprocess.run([sys.executable, "-c", f"import warnings, dm_control.composer.environment; print({loud})"],
+                         capture_output=True, text=True, timeout=120, check=True, env={**os.environ, "MUJOCO_GL": "egl"})
+    assert raw.stdout.strip() == "True"  # what a plain import does

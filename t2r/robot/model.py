@@ -17,7 +17,7 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
-from dm_control import composer, mjcf
+from t2r.util.dm import composer, mjcf
 
 from t2r.config import SimConfig
 from t2r.errors import InputError

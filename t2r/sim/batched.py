@@ -28,7 +28,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import torch
-from dm_control import composer, mjcf
+from t2r.util.dm import composer, mjcf
 from mujoco import rollout
 from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Categorical, Composite, Unbounded

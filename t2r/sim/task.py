@@ -15,7 +15,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from dm_control import composer, mjcf
+from t2r.util.dm import composer, mjcf
 from dm_control.composer.observation import observable
 from dm_env import specs
 
