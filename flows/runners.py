@@ -117,9 +117,12 @@ def make_task_runner(cfg: ExecutorConfig) -> TaskRunner:
         if cfg.address is not None:
             return DaskTaskRunner(address=cfg.address)
         n = worker_count(cfg)
-        worker_res = {"CPU": float(cfg.cpus_per_task)} | ({"GPU": float(cfg.gpus_per_task)} if cfg.gpus_per_task else {})
-        return DaskTaskRunner(cluster_class=local_dask_cluster, cluster_kwargs={"n_workers": n, "threads_per_worker": 1, "processes": True,
-                                              "resources": worker_res, "dashboard_address": ":0"})
+        worker_res = {"CPU": float(cfg.cpus_per_task)}
+        if cfg.gpus_per_task:
+            worker_res["GPU"] = float(cfg.gpus_per_task)
+        cluster = {"n_workers": n, "threads_per_worker": 1, "processes": True, "resources": worker_res,
+                   "dashboard_address": ":0"}
+        return DaskTaskRunner(cluster_class=local_dask_cluster, cluster_kwargs=cluster)
     try:
         from prefect_ray import RayTaskRunner
     except ImportError as exc:
