@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any, Iterator
 
 from prefect.context import FlowRunContext
-from prefect.task_runners import TaskRunner, ThreadPoolTaskRunner
+from prefect.task_runners import TaskRunner
 
 from t2r.config import Config, ExecutorConfig
 from tasks.evaluation import Tally
@@ -40,10 +40,8 @@ def run_task(tally: Tally, task: Any, *args: Any, **kwargs: Any) -> Any:
 
 def make_runner(cfg: ExecutorConfig) -> TaskRunner:
     """The task runner for ``cfg`` (``flows.runners.make_task_runner``: local process pool, Dask, Ray)."""
-    try:
-        from flows.runners import make_task_runner
-    except ImportError:  # pragma: no cover - flows/runners.py ships with the project
-        return ThreadPoolTaskRunner(max_workers=cfg.max_workers or 2)
+    from flows.runners import make_task_runner
+
     return make_task_runner(cfg)
 
 

@@ -30,6 +30,7 @@ from prefect.task_runners import ProcessPoolTaskRunner, TaskRunner
 
 from t2r.config import ExecutorConfig
 from t2r.errors import InputError
+from t2r.evolution.pool import worker_init
 
 KINDS = ("local", "dask", "ray")
 _DASK_SCHEMES = ("tcp", "tls", "ws", "wss", "inproc", "ucx")
@@ -49,12 +50,6 @@ def worker_count(cfg: ExecutorConfig) -> int:
     if cfg.max_workers is not None:
         return int(cfg.max_workers)
     return max(1, cores() // max(1, math.ceil(cfg.cpus_per_task)))
-
-
-def one_thread_per_worker() -> None:
-    """Process-pool initializer: each worker uses one compute thread (the pool uses the cores)."""
-    for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
-        os.environ.setdefault(var, "1")
 
 
 def _check(cfg: ExecutorConfig) -> None:
@@ -108,7 +103,7 @@ def make_task_runner(cfg: ExecutorConfig) -> TaskRunner:
     """A Prefect task runner for ``cfg`` (not started: pass it to ``flow.with_options(task_runner=...)``)."""
     _check(cfg)
     if cfg.kind == "local":
-        return ProcessPoolTaskRunner(max_workers=worker_count(cfg), initializer=one_thread_per_worker)
+        return ProcessPoolTaskRunner(max_workers=worker_count(cfg), initializer=worker_init)
     if cfg.kind == "dask":
         try:
             from prefect_dask import DaskTaskRunner

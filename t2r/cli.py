@@ -131,10 +131,8 @@ def quiet_libraries(debug: bool) -> None:
 
     os.environ.setdefault("TORCHRL_CONSOLE_STREAM", "stderr")
     os.environ.setdefault("RL_LOGGING_LEVEL", "DEBUG" if debug else "WARNING")
-    if not debug:  # processes started from here (evaluations, pools) inherit it before their first import:
-        # torchrl's import-time deprecation notices otherwise reach the terminal from every child
-        os.environ.setdefault("PYTHONWARNINGS", "ignore::DeprecationWarning,ignore::FutureWarning,"
-                              "ignore:resource_tracker:UserWarning")  # its exit notice on pool semaphores
+    if not debug:  # the resource tracker (a process of its own) reads it: its exit notice on pool semaphores
+        os.environ.setdefault("PYTHONWARNINGS", "ignore:resource_tracker:UserWarning")
 
     for name in ("httpx", "httpcore", "torchrl", "prefect", "mlflow", "sentence_transformers", "transformers"):
         logging.getLogger(name).setLevel(logging.DEBUG if debug and name not in ("httpx", "httpcore") else logging.WARNING)

@@ -36,9 +36,9 @@ DEFAULT_TIMEOUT_S = 6 * 3600.0
 
 def _evaluate(evaluator: Evaluator, job: Job, banks: list[Path], cfg: Config) -> Evaluation:
     """In the evaluation process: one compute thread (the pool uses the cores), then the evaluator."""
-    from t2r.evolution.pool import _worker_init
+    from t2r.evolution.pool import worker_init
 
-    _worker_init()
+    worker_init()
     return run_job(evaluator, job, banks, cfg)
 
 

@@ -84,9 +84,9 @@ def test_internal_error_exit_1_and_debug_traceback(monkeypatch):
     assert result.exit_code == 1 and "Traceback" in result.output
 
 
-def test_child_processes_of_the_cli_keep_library_deprecations_quiet(monkeypatch):
-    """Evaluation processes import torchrl, whose import-time DeprecationWarnings a child attributes
-    to __main__ (shown by default): the CLI's environment silences them for every process it starts."""
+def test_the_resource_trackers_exit_notice_stays_quiet(monkeypatch):
+    """The resource tracker (its own process) warns about pool semaphores at exit; the CLI's
+    environment, which every process it starts inherits, keeps that notice (only) quiet."""
     import os
     import subprocess
     import sys
@@ -94,14 +94,13 @@ def test_child_processes_of_the_cli_keep_library_deprecations_quiet(monkeypatch)
     from t2r.cli import quiet_libraries
 
     monkeypatch.delenv("PYTHONWARNINGS", raising=False)
-    code = ("import warnings; warnings.warn_explicit('old API', DeprecationWarning, '<frozen abc>', 106, "
-            "module='__main__'); warnings.warn_explicit('real', UserWarning, 'lib.py', 1, module='lib')")
+    code = ("import warnings; warnings.warn('resource_tracker: There appear to be 3 leaked semaphore objects'); "
+            "warnings.warn('real')")
     loud = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=dict(os.environ))
-    assert "old API" in loud.stderr  # what a child printed before
+    assert "leaked semaphore" in loud.stderr
     quiet_libraries(False)
     quiet = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=dict(os.environ))
-    assert "old API" not in quiet.stderr and "real" in quiet.stderr
-
+    assert "leaked semaphore" not in quiet.stderr and "real" in quiet.stderr
 
 def test_importing_the_simulation_keeps_the_warning_filters():
     """dm-control's composer turns on every DeprecationWarning when imported; t2r imports it so that

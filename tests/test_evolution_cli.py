@@ -89,13 +89,3 @@ def test_bench_evolve_json_in_a_subprocess(tmp_path):
     assert r["evaluations_per_hour_per_core"] > 0 and r["speedup"] > 0 and r["same_result"]
     assert {"goal_met", "loadavg_before", "cost"} <= set(r)
 
-
-def test_pool_workers_keep_library_deprecations_out_of_the_terminal():
-    """A spawned worker showed DeprecationWarnings attributed to __main__ (torchrl's on import, once Ray is installed)."""
-    code = ("import warnings, importlib; from t2r.evolution.pool import _worker_init; _worker_init(); "
-            "warnings.warn_explicit('old API', DeprecationWarning, '<frozen abc>', 106, module='__main__'); "
-            "warnings.warn_explicit('soon', FutureWarning, 'lib.py', 2, module='lib'); "
-            "warnings.warn_explicit('real', UserWarning, 'lib.py', 3, module='lib')")
-    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True)
-    assert "old API" not in proc.stderr and "soon" not in proc.stderr
-    assert "real" in proc.stderr  # other warnings still show

@@ -52,14 +52,9 @@ def run_job(evaluator: Evaluator, job: Job, banks: list[Path], cfg: Config) -> E
         return Evaluation(job.genome.hash(), float("nan"), failure=msg)
 
 
-def _worker_init() -> None:
-    """One compute thread per worker process: the pool, not the libraries, uses the cores. Library
-    deprecation notices stay out of the user's terminal (a spawned process shows those that torchrl
-    raises on import, e.g. of its Ray weight updaters once Ray is installed)."""
-    import warnings
-
-    warnings.filterwarnings("ignore", category=DeprecationWarning)
-    warnings.filterwarnings("ignore", category=FutureWarning)
+def worker_init() -> None:
+    """Initializer of an evaluation process: one compute thread, since the pool, not the libraries,
+    uses the cores (also the initializer of ``flows.runners``' local process pool)."""
     for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
         os.environ.setdefault(var, "1")
     if "torch" in sys.modules:
@@ -91,7 +86,7 @@ class EvaluationPool:
     def _pool(self, workers: int | None = None) -> ProcessPoolExecutor:
         if self._executor is None:
             ctx = multiprocessing.get_context("spawn")
-            self._executor = ProcessPoolExecutor(workers or self.workers, mp_context=ctx, initializer=_worker_init)
+            self._executor = ProcessPoolExecutor(workers or self.workers, mp_context=ctx, initializer=worker_init)
         return self._executor
 
     def warm(self) -> None:
