@@ -14,7 +14,7 @@ from typing import Any
 from prefect import flow
 
 from t2r.config import Config
-from flows.common import hints, progress
+from flows.common import hints, make_runner, progress
 from tasks.evaluation import DEFAULT_TIMEOUT_S, PrefectEvaluationPool, Tally
 
 
@@ -68,3 +68,15 @@ def curriculum(banks: list[str], genomes: list[dict[str, Any]], cfg: Config, cac
         rows.append({"hash": g.hash(), "name": g.name, "fitness": fit.value, "reason": fit.reason,
                      "cached": cached, "metrics": evaluation.metrics, "failure": evaluation.failure})
     return {"robots": rows, "inner_hash": inner, "tasks": tally.as_dict()}
+
+
+@flow(name="curriculum-on-executor", log_prints=False)
+def curriculum_on_executor(banks: list[str], genomes: list[dict[str, Any]], cfg: Config, cache: str,
+                           evaluator: str = "ppo", evaluator_options: dict[str, Any] | None = None,
+                           eval_timeout_s: float | None = DEFAULT_TIMEOUT_S) -> dict[str, Any]:
+    """:func:`curriculum` as a deployment (``t2r serve``'s ``flow: curriculum``): run as a subflow on
+    the task runner of ``cfg.executor`` (a flow's own runner is fixed where it is defined), as
+    ``t2r run`` runs it."""
+    return curriculum.with_options(task_runner=make_runner(cfg.executor))(
+        banks, genomes, cfg, cache, evaluator, evaluator_options, eval_timeout_s)
+

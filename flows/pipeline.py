@@ -23,7 +23,7 @@ from prefect.runtime import flow_run
 from t2r.config import Config, load_config
 from t2r.errors import InputError
 from t2r.util.atomic import write_json_atomic
-from flows.common import progress
+from flows.common import progress, run_task
 from flows.compare import preference_config
 from flows.curriculum import curriculum
 from flows.evolve import run_evolve
@@ -31,6 +31,8 @@ from flows.experiment import experiment
 from flows.text_to_robot import STAGES as ROBOT_STAGES
 from flows.text_to_robot import text_to_robot
 from tasks.evaluation import DEFAULT_TIMEOUT_S, Tally
+from tasks.fabrication import fabricate_task, robot_sha256
+from tasks.stages import refresh_if_missing
 
 STAGES = (*ROBOT_STAGES, "evolve", "curriculum")
 
@@ -83,11 +85,23 @@ class Tracker:
 
 def _short(summary: dict[str, Any]) -> dict[str, Any]:
     keys = ("out", "generations", "evaluated", "evaluations_computed", "evaluations_cached", "resumed_from",
-            "fitness_png", "pareto_png", "best_robot", "tasks", "mlflow_run_id")
+            "fitness_png", "pareto_png", "best_robot", "tasks", "mlflow_run_id", "best_video")
     best = summary.get("best") or {}
     return {k: summary.get(k) for k in keys} | {
         "best": {k: best.get(k) for k in ("name", "hash", "fitness", "velocity_term", "energy_term", "urdf",
                                           "policy")}}
+
+
+def fabricate(tally: Tally, urdf: str, cfg: Config, root: Path) -> dict[str, Any]:
+    """The best robot's print pack (cached task), in ``root/fabricate/<robot hash>``."""
+    sha = robot_sha256(urdf)
+    args = (urdf, sha, cfg.geometry, cfg.fabrication, str(root / "fabricate" / sha[:12]))
+    fab = run_task(tally, fabricate_task, *args)
+    if refresh_if_missing(fab, "bom"):
+        fab = run_task(tally, fabricate_task.with_options(refresh_cache=True), *args)
+    progress(f"[fabricate] {len(fab['parts'])} printable parts, {fab.get('filament_g', 0):.0f} g PLA, "
+             f"{fab['total_mass_kg']:.2f} kg with hardware → {fab.get('out', Path(fab['bom']).parent)}")
+    return fab
 
 
 @flow(name="pipeline", log_prints=False)
@@ -133,6 +147,9 @@ def pipeline(prompts: list[str], workdir: str = "runs/run", cfg: Config | None =
                                evaluator_options=evaluator_options, cache=str(root / "evaluations"),
                                eval_timeout_s=eval_timeout_s, plots=plots)
                 tally.merge(s["tasks"])
+                from t2r.viz.video import best_video  # imported here: it selects MUJOCO_GL
+
+                s["best_video"] = best_video(s["out"], pcfg)  # the best robot walking (config viz.best_video)
                 s["mlflow_run_id"] = tracker.log_evolution(s["out"], pref, pcfg)
                 evolutions[pref] = _short(s) | {"best_genome": s["best"]["genome"]}
                 fit = s["best"]["fitness"]
@@ -141,6 +158,8 @@ def pipeline(prompts: list[str], workdir: str = "runs/run", cfg: Config | None =
                 progress(f"[evolve {pref}] best {s['best']['name']} fitness {fit:.4g}: {s['evaluated']} robots "
                          f"({s['evaluations_computed']} computed, {s['evaluations_cached']} cached) → {s['out']}")
             stages["evolve"] = {p: {k: v for k, v in e.items() if k != "best_genome"} for p, e in evolutions.items()}
+            if cfg.fabrication.in_pipeline and best_robot:
+                stages["fabricate"] = fabricate(tally, best_robot, cfg, root)
         if stop >= STAGES.index("curriculum") and evolutions:
             genomes = [e["best_genome"] for e in evolutions.values()]
             cur = curriculum(made["banks"], genomes, cfg, str(root / "evaluations"), evaluator, evaluator_options,

@@ -42,7 +42,7 @@ from t2r.errors import InputError
 FLOWS: dict[str, str] = {
     "text_to_robot": "flows.text_to_robot:text_to_robot",
     "evolve": "flows.evolve:evolve_on_executor",  # evolve on cfg.executor's task runner
-    "curriculum": "flows.curriculum:curriculum",
+    "curriculum": "flows.curriculum:curriculum_on_executor",  # on cfg.executor's task runner
     "compare_preferences": "flows.compare:compare_preferences",
     "experiment": "flows.experiment:experiment",
     "pipeline": "flows.pipeline:pipeline",

@@ -226,6 +226,8 @@ def run(
         for pref, e in summary.get("evolutions", {}).items():
             info(common, f"  {pref}: {e['best']['name']} fitness {e['best']['fitness']:.4g}, policy "
                          f"{e['best'].get('policy')}, figures {e.get('fitness_png')} {e.get('pareto_png')}")
+            v = e.get("best_video") or {}
+            info(common, f"  {pref}: video {v['out']}" if "out" in v else f"  {pref}: no video ({v.get('skipped')})")
         if summary.get("tracking_uri"):
             info(common, f"MLflow: mlflow ui --backend-store-uri {summary['tracking_uri']}  "
                          f"(experiment {summary['experiment']}, run {summary['parent_run_id']})")
@@ -649,6 +651,10 @@ def evolve(
         info(common, f"best {b['name']} ({b['hash']}): fitness {b['fitness']:.4g}; {summary['evaluated']} robots, "
                      f"{summary['evaluations_computed']} computed / {summary['evaluations_cached']} cached now, "
                      f"Pareto front {len(summary['pareto'])}, {summary['wall_s']:.1f}s → {summary['out']}")
+        from t2r.viz.video import best_video
+
+        v = summary["best_video"] = best_video(summary["out"], cfg)  # config viz.best_video
+        info(common, f"best robot's video: {v['out']}" if "out" in v else f"best robot's video skipped: {v['skipped']}")
         return summary
 
     execute(common, body, extra)
@@ -744,6 +750,74 @@ def bench_fidelity_cmd(
                      f"goal ρ ≥ {r['goal_rho']}: {'adopt' if r['adopt'] else 'do not adopt'}")
         info(common, f"  successive halving keeping {r['keep_fraction']:.0%} would save "
                      f"{fmt(r['time_saved_fraction'])} of the evaluation time → {r.get('plot')}")
+        return r
+
+    execute(common, body)
+
+
+@bench_app.command("inheritance")
+def bench_inheritance_cmd(
+    bank: Annotated[Optional[list[Path]], typer.Option("--bank", "-b", help="part bank: a `t2r robot` output folder or its partbank/ (repeatable)")] = None,
+    parents: Annotated[int, typer.Option("--parents", help="parents drawn as generation 0 draws them; one mutated child each")] = 6,
+    eval_points: Annotated[int, typer.Option("--eval-points", help="validations during each child's training")] = 5,
+    out: Annotated[Path, typer.Option("--out", "-o", help="output folder (inheritance.json)")] = Path("runs/inheritance"),
+    cache: Annotated[Optional[Path], typer.Option("--cache", help="evaluation archive (default: <first bank>/evaluations)")] = None,
+    evaluator: Annotated[str, typer.Option("--evaluator", help="ppo (train each robot) | synthetic (a cheap stand-in, for tests)")] = "ppo",
+    preset: PresetOpt = None, config: ConfigOpt = None, set: SetOpt = None,
+    show_config: ShowOpt = False, json_out: JsonOpt = False, debug: DebugOpt = False,
+) -> None:
+    """Weight inheritance: frames each child needs to reach its parent's fitness from scratch and from the parent's policy."""
+    common = Common(preset, config, set, show_config, json_out, debug)
+
+    def body(cfg: Config) -> dict[str, Any]:
+        from t2r.evolution.inheritance import bench_inheritance
+
+        _check_experiment_args(None, bank)
+        info(common, f"inheritance: {parents} parents, one child each, from scratch and inherited ({evaluator} evaluator)")
+        r = bench_inheritance(list(bank), cfg, _experiment_evaluator(evaluator), parents=parents,
+                              eval_points=eval_points, out=out, cache=cache,
+                              progress=lambda msg: info(common, f"  {msg}"))
+
+        def fmt(x):
+            return "n/a" if x is None else f"{x:.2f}"
+
+        for arm in ("scratch", "inherited"):
+            a = r[arm]
+            info(common, f"  {arm}: {a['reached_parent']}/{r['parents']} reached the parent's validation return "
+                         f"(median {a['median_frames_to_parent']} frames), mean fitness {fmt(a['mean_fitness'])}, "
+                         f"{a['wall_s']:.0f} s of evaluation")
+        info(common, f"  ρ(scratch, inherited) {fmt(r['rho_scratch_vs_inherited'])}; inheritance made "
+                     f"{fmt(r['inherited_fitter_fraction'])} of the children fitter → {r.get('out')}")
+        return r
+
+    execute(common, body)
+
+
+@bench_app.command("rerun")
+def bench_rerun_cmd(
+    prompt: Annotated[str, typer.Argument(help="the prompt of the timed `t2r run`")] = "frog",
+    workdir: Annotated[Path, typer.Option("--workdir", help="workdir of the timed runs (emptied first)")] = Path("runs/bench-rerun"),
+    evaluator: Annotated[str, typer.Option("--evaluator", help="ppo | synthetic (a cheap stand-in)")] = "ppo",
+    preference: Annotated[str, typer.Option("--preference", help="preference of the first run and the identical rerun")] = "velocity",
+    other: Annotated[str, typer.Option("--other-preference", help="preference of the third run")] = "energy",
+    preset: PresetOpt = None, config: ConfigOpt = None, set: SetOpt = None,
+    show_config: ShowOpt = False, json_out: JsonOpt = False, debug: DebugOpt = False,
+) -> None:
+    """Cache check as a user meets it: `t2r run` three times as processes (first, identical, another preference)."""
+    common = Common(preset, config, set, show_config, json_out, debug)
+
+    def body(cfg: Config) -> dict[str, Any]:
+        from flows.rerun_bench import bench_rerun
+
+        for p in (preference, other):
+            if p not in PREFERENCES:
+                raise InputError(f"--preference {p!r}: unknown; choose from {', '.join(PREFERENCES)}")
+        args = [a for p in preset or [] for a in ("--preset", p)] + (["--config", str(config)] if config else [])
+        args += [a for s_ in set or [] for a in ("--set", s_)] + ["--evaluator", evaluator]
+        r = bench_rerun(prompt, workdir, args, preference, other, progress=lambda m: info(common, f"  {m}"))
+        info(common, f"  identical rerun {r['again_s']:.1f}s of {r['first_s']:.1f}s = {r['rerun_ratio']:.1%} "
+                     f"(goal ≤ {r['goal_ratio']:.0%}: {'met' if r['goal_met'] else 'not met'}); another preference "
+                     f"{'reused' if r['other_preference_reused_geometry'] else 'did not reuse'} the meshes and banks")
         return r
 
     execute(common, body)
@@ -942,10 +1016,22 @@ def default_robot_urdf() -> Path:
     return path
 
 
+# Commands defined in their own modules register themselves on `app` when imported here.
+# (one line per module; keep this block just above main)
+# --- command modules ---
+from t2r import cli_fabrication  # noqa: E402,F401  (registers commands)
+from t2r import cli_hardware  # noqa: E402,F401  (registers commands)
+from t2r import cli_visuals  # noqa: E402,F401  (registers commands)
+
+
 def main() -> None:
     """Console-script entry point."""
     app()
 
 
 if __name__ == "__main__":
-    main()
+    # `python -m t2r.cli` runs this file as __main__, a second copy whose `app` the command modules
+    # above do not register on: run the registered one.
+    from t2r.cli import main as _registered_main
+
+    _registered_main()

@@ -190,18 +190,11 @@ class GeometryConfig(Section):
     min_wall_m: float = Field(0.002, ge=0, description="warn when a pocket leaves a thinner wall than this (m)")
     # mass model
     pla_density_g_cm3: float = Field(1.24, gt=0)
-    infill: float = Field(0.15, gt=0, le=1, description="effective solid fraction of printed parts (infill + shells)")
-    servo_mass_kg: float = Field(0.064, gt=0, description="Hiwonder HTD-45H bus servo")
-    servo_box_m: tuple[float, float, float] = Field((0.044, 0.044, 0.035), description="servo case (m)")
-    electronics_masses_kg: dict[str, float] = Field(
-        default_factory=lambda: {
-            "raspberry_pi_4b": 0.046,
-            "lipo_3s_5200mah": 0.36,
-            "dcdc_12v_stepdown": 0.03,
-            "servo_debug_board": 0.012,
-        },
-        description="components in the base link (estimates of the official bill of materials)",
+    infill: float = Field(
+        0.15, gt=0, le=1,
+        description="sparse infill of the interior; a solid shell (t2r/data/bom.yaml printing: shells × line width) comes on top",
     )
+    # hardware (servos, horns, fasteners, electronics) comes from the bill of materials t2r/data/bom.yaml
     # collision / export
     coacd_threshold: float = Field(0.1, gt=0, le=1)
     coacd_max_hulls: int = Field(8, ge=1, le=64)
@@ -219,6 +212,29 @@ class GeometryConfig(Section):
     leg_length_step_m: float = Field(0.005, gt=0, description="leg lengthening per augmentation step (paper)")
     leg_length_steps: int = Field(10, ge=1, le=20)
     seed: int = 0
+
+
+class FabricationConfig(Section):
+    """``t2r fabricate``: print bed, print speeds for the time estimate, splitting.
+
+    Material is not set here: PLA density and infill come from ``geometry`` (the mass model),
+    shells, line width and layer height from the bill of materials' ``printing`` section."""
+
+    bed_mm: tuple[float, float, float] = Field(
+        (300.0, 300.0, 400.0), description="build volume x × y × z (mm): Creality CR-10 Smart Pro"
+    )
+    bed_margin_mm: float = Field(5.0, ge=0, description="kept free on each side of the bed (mm)")
+    shell_speed_mm_s: float = Field(40.0, gt=0, description="print speed of walls and skins (mm/s)")
+    infill_speed_mm_s: float = Field(80.0, gt=0, description="print speed of sparse infill (mm/s)")
+    max_flow_mm3_s: float = Field(12.0, gt=0, description="hot-end volumetric flow limit (mm³/s)")
+    layer_overhead_s: float = Field(3.0, ge=0, description="travel, retraction and layer change per layer (s)")
+    orient_candidates: int = Field(12, ge=1, le=200, description="largest flat faces tried as the print base")
+    min_base_fraction: float = Field(
+        0.25, ge=0, le=1, description="a base that fits the bed must be this share of the largest one, else split"
+    )
+    max_split_depth: int = Field(3, ge=0, le=6, description="rounds of plane splits for parts larger than the bed")
+    render: bool = Field(True, description="write the assembly sheet (PNG)")
+    in_pipeline: bool = Field(True, description="`t2r run` writes the best robot's print pack (WORKDIR/fabricate/)")
 
 
 def _is_number(value: Any) -> bool:
@@ -768,6 +784,21 @@ class TrackingConfig(Section):
     policies: Literal["none", "best", "all"] = Field("best", description="which robots' policy files to log")
 
 
+class VizConfig(Section):
+    """Pictures and videos (:mod:`t2r.viz`): the best robot's walking video that ``t2r run`` and
+    ``t2r evolve`` write after an evolution (:func:`t2r.viz.video.best_video`)."""
+
+    best_video: bool = Field(True, description="film the best robot's policy into OUT/video/best-<hash>.<format> "
+                             "(skipped, with the reason in the summary, when it has no trained policy)")
+    video_format: Literal["gif", "mp4"] = "gif"
+    video_seconds: float = Field(4.0, gt=0, le=120, description="length of the best robot's video, s")
+    video_fps: float = Field(12.5, gt=0, le=60, description="frames per second (rounded to whole control steps)")
+    video_size: list[int] = Field(default_factory=lambda: [144, 192], min_length=2, max_length=2,
+                                  description="height, width in pixels")
+    video_command: list[float] = Field(default_factory=lambda: [0.3, 0.0, 0.0], min_length=3, max_length=3,
+                                       description="held command vx, vy (m/s), yaw rate (rad/s): the forward test's")
+
+
 class ExecutorConfig(Section):
     """Where a flow's tasks (the evaluations) run: see ``flows.runners.make_task_runner``.
 
@@ -810,6 +841,8 @@ class Config(Section):
     preference: PreferenceConfig = Field(default_factory=PreferenceConfig)
     tracking: TrackingConfig = Field(default_factory=TrackingConfig)
     executor: ExecutorConfig = Field(default_factory=ExecutorConfig)
+    fabrication: FabricationConfig = Field(default_factory=FabricationConfig)
+    viz: VizConfig = Field(default_factory=VizConfig)
 
 
 # --------------------------------------------------------------------------- loading

@@ -35,21 +35,26 @@ from t2r.errors import ProviderError
 T2R_ROOT = Path(t2r.__file__).resolve().parent
 
 
+CODE_SUFFIXES = frozenset({".py", ".yaml", ".yml", ".json", ".html"})
+
+
 @functools.lru_cache(maxsize=None)
 def code_version(packages: tuple[str, ...]) -> str:
     """Hash of the sources of the ``t2r`` sub-packages (or modules) ``packages`` and ``t2r.__version__``.
 
-    Every ``*.py`` file under each (sorted by path, with its path) goes into the hash; the package's
-    top-level modules (``config.py``, ``errors.py``, ``util/``) are always included, since every
-    stage uses them. Computed once per process.
+    Every source and data file under each (``*.py``, and the YAML/JSON/HTML the code reads, e.g. the
+    bill of materials ``t2r/data/bom.yaml``; sorted by path, with its path) goes into the hash; the
+    package's top-level modules (``config.py``, ``errors.py``, ``util/``) and ``data/`` are always
+    included, since every stage may use them. Computed once per process.
     """
-    names = sorted(set(packages) | {"config.py", "errors.py", "util", "__init__.py"})
+    names = sorted(set(packages) | {"config.py", "errors.py", "util", "__init__.py", "data"})
     h = hashlib.sha256(t2r.__version__.encode())
     for name in names:
         root = T2R_ROOT / name
         if not root.exists() and not name.endswith(".py"):
             root = T2R_ROOT / f"{name}.py"
-        files = sorted(root.rglob("*.py")) if root.is_dir() else [root] if root.exists() else []
+        files = (sorted(f for f in root.rglob("*") if f.suffix in CODE_SUFFIXES and f.is_file()) if root.is_dir()
+                 else [root] if root.exists() else [])
         for f in files:
             h.update(str(f.relative_to(T2R_ROOT)).encode())
             h.update(f.read_bytes())

@@ -77,6 +77,10 @@ def test_synthetic_short_budget_ranks_like_the_full_one_and_continues(bank, tmp_
     assert 0.2 < saved < 0.5  # equal-cost budgets, a quarter kept: ≈ 1 − 1.25 / 2
     assert Path(r["plot"]).stat().st_size > 1000
     assert json.loads((tmp_path / "fid" / "fidelity.json").read_text())["rho"] == r["rho"]
+    from t2r.util.bench_table import table_rows  # its BENCHMARKS.md row
+
+    (rows, skipped) = table_rows([tmp_path / "fid" / "fidelity.json"])
+    assert not skipped and rows[0][0][0] == "`t2r bench fidelity`" and "Spearman ρ" in rows[0][0][2]
     again = bench_fidelity([bank], cfg, SyntheticEvaluator(cost_s=0.02), robots=12, seeds=(0, 1), rung=0.25)
     assert again["per_seed"]["0"]["computed"] == 0 and again["rho"] == r["rho"]  # all from the archive
 

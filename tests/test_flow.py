@@ -1,9 +1,11 @@
-"""The pipeline flow (``t2r run``): stages as cached tasks; an identical rerun computes nothing and
-takes a fraction of the time; a changed preference reuses every mesh and URDF bank."""
+"""The pipeline flow (``t2r run``): stages as cached tasks; an identical rerun computes nothing; a
+changed preference reuses every mesh and URDF bank. (What the rerun saves in time is measured by
+``t2r bench rerun``, not asserted here: a timed assertion fails on a loaded machine.)"""
 
 from __future__ import annotations
 
 import time
+from pathlib import Path
 
 import pytest
 
@@ -40,17 +42,18 @@ def test_first_run_summary(runs):
     assert s["stages_run"] == ["mesh", "robot", "sim", "evolve"]
     assert s["stages"]["sim"]["finite"] and s["stages"]["robot"]["strategy"]
     assert s["stages"]["evolve"]["velocity"]["evaluated"] >= 4
-    assert s["tasks_computed"] == 3 + s["stages"]["evolve"]["velocity"]["evaluations_computed"]
+    assert s["tasks_computed"] == 4 + s["stages"]["evolve"]["velocity"]["evaluations_computed"]  # + fabricate
+    fab = s["stages"]["fabricate"]  # the best robot's print pack
+    assert fab["urdf"] == s["best_robot"] and fab["parts"] and Path(fab["bom"]).is_file()
     assert s["tracking_uri"].startswith("sqlite:///") and s["best_robot"].endswith(".urdf")
 
 
-def test_identical_rerun_computes_nothing_fast(runs):
+def test_identical_rerun_computes_nothing(runs):
     first, again = runs["first"], runs["again"]
     assert again["tasks_computed"] == 0, again["tasks"]
-    assert again["tasks_cached"] == 3  # mesh, bank, standing check; the evolution is complete on disk
+    assert again["tasks_cached"] == 4  # mesh, bank, standing check, fabricate; the evolution is complete on disk
     assert again["stages"]["evolve"]["velocity"]["evaluations_computed"] == 0
     assert again["best_robot"] == first["best_robot"]
-    assert again["measured_s"] <= 0.10 * first["measured_s"], (again["measured_s"], first["measured_s"])
 
 
 def test_preference_change_reuses_meshes_and_banks(runs):

@@ -13,7 +13,7 @@ pytestmark = pytest.mark.integration  # a Prefect API server (the shared session
 
 
 def test_curriculum_flow_evaluates_on_the_curriculum_once(prefect_harness, tmp_path):
-    from flows.curriculum import curriculum
+    from flows.curriculum import curriculum, curriculum_on_executor
 
     bank = write_stub_bank(tmp_path / "bank", ("ant", "bug"))
     genomes = [RobotGenome.uniform("ant", 3, "y").model_dump(mode="json"),
@@ -22,7 +22,8 @@ def test_curriculum_flow_evaluates_on_the_curriculum_once(prefect_harness, tmp_p
     first = curriculum([str(bank)], genomes, cfg, str(tmp_path / "cache"), "synthetic")
     assert [r["cached"] for r in first["robots"]] == [False, False] and first["tasks"]["computed"] == 2
     assert all(r["failure"] is None for r in first["robots"])
-    again = curriculum([str(bank)], genomes, cfg, str(tmp_path / "cache"), "synthetic")
+    # as a deployment runs it (``t2r serve``'s ``flow: curriculum``): on cfg.executor's task runner
+    again = curriculum_on_executor([str(bank)], genomes, cfg, str(tmp_path / "cache"), "synthetic")
     assert [r["cached"] for r in again["robots"]] == [True, True] and again["tasks"]["computed"] == 0
     assert [r["fitness"] for r in again["robots"]] == [r["fitness"] for r in first["robots"]]
 

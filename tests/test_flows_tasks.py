@@ -29,6 +29,15 @@ def test_code_version_follows_the_sources_a_task_depends_on(tmp_path, monkeypatc
     code_version.cache_clear()
     assert code_version(("text2mesh",)) != mesh  # shared modules count for every stage
     code_version.cache_clear()
+    before = code_version(("geometry",))
+    (tmp_path / "data").mkdir()
+    (tmp_path / "data" / "bom.yaml").write_text("servo: 0.064\n")  # data the code reads counts too
+    code_version.cache_clear()
+    with_bom = code_version(("geometry",))
+    (tmp_path / "data" / "bom.yaml").write_text("servo: 0.070\n")
+    code_version.cache_clear()
+    assert len({before, with_bom, code_version(("geometry",))}) == 3
+    code_version.cache_clear()
 
 
 def test_cache_policies_leave_out_the_run_id_and_include_the_code_version():

@@ -13,6 +13,7 @@ import trimesh
 from t2r.config import GeometryConfig
 from t2r.geometry import creatures, manifold_ops as mo
 from t2r.geometry.augment import stretch_points, variant_plan
+from t2r.geometry.bom import load_print_spec
 from t2r.geometry.joints import JointFrame, horizontal_rotation
 from t2r.geometry.mass import Component, mass_properties
 from t2r.geometry.partbank import PartBank
@@ -101,10 +102,16 @@ def test_mass_model_parallel_axis():
     rho = CFG.pla_density_g_cm3 * 1000 * CFG.infill
     comp = Component("servo", 0.064, np.array([0.2, 0, 0]), np.array([0.044, 0.044, 0.035]), np.eye(3))
     mp = mass_properties(cube, [comp], CFG)
-    m_c = 0.001 * rho
+    # printed = infill of the solid + a solid shell of the BOM's thickness over the 6 faces (t2r.geometry.mass)
+    t = load_print_spec().shell_thickness_m
+    m_in = 0.001 * rho
+    m_sh = CFG.pla_density_g_cm3 * 1000 * (1 - CFG.infill) * 0.06 * t
+    m_c = m_in + m_sh
+    assert mp.printed_kg == pytest.approx(m_c)
     assert mp.mass == pytest.approx(m_c + 0.064)
     assert mp.com[0] == pytest.approx(0.064 * 0.2 / (m_c + 0.064))
-    iyy = m_c * 0.02 / 12 + m_c * mp.com[0] ** 2 + 0.064 * (0.044**2 + 0.035**2) / 12 + 0.064 * (0.2 - mp.com[0]) ** 2
+    i_cube = m_in * 0.02 / 12 + m_sh * 5 / 18 * 0.01  # solid cube a²/6, thin-walled cube shell 5a²/18
+    iyy = i_cube + m_c * mp.com[0] ** 2 + 0.064 * (0.044**2 + 0.035**2) / 12 + 0.064 * (0.2 - mp.com[0]) ** 2
     assert mp.inertia[1, 1] == pytest.approx(iyy, rel=1e-6)
 
 

@@ -90,8 +90,10 @@ def test_mass_matched_to_target_and_to_a_reference_urdf(designs, tmp_path):
         assert rep["total_mass_kg"] == pytest.approx(TARGET, rel=1e-6)
         assert rep["hardware_mass_kg"] == pytest.approx(hardware_mass_kg(cfg))
         assert rep["density_scale"] > 0
-        servos = [c for l in rep["links"].values() for c in l["components"] if c.endswith(("_shoulder", "_knee"))]
-        assert len(servos) == 8
+        servos = [c for l in rep["links"].values() for c in l["components"] if c.startswith("servo_htd45h@")]
+        assert len(servos) == 8  # the BOM's servo at every joint (and its horns, screws, the electronics)
+        horns = [c for l in rep["links"].values() for c in l["components"] if c.startswith("servo_horn@")]
+        assert len(horns) == 8, rep["links"]
     # the target can come from a reference robot's URDF instead
     ref = rows[0][1]
     got = generate_primitive_designs(1, 11, tmp_path / "ref", cfg, reference_urdf=ref)

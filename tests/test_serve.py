@@ -7,6 +7,7 @@ import asyncio
 import json
 import os
 import socket
+import shutil
 import subprocess
 import sys
 import time
@@ -82,6 +83,8 @@ def test_shipped_schedules_resolve_and_preset_becomes_the_cfg_parameter(tmp_path
     sched = dep.schedules[0].schedule
     assert sched.cron == "0 1 * * *" and sched.timezone == "Europe/Zurich"
     assert set(FLOWS) >= {"evolve", "pipeline", "text_to_robot"}
+    # flows that fan evaluations out run on cfg.executor's task runner when scheduled
+    assert FLOWS["evolve"].endswith("_on_executor") and FLOWS["curriculum"].endswith("_on_executor")
 
 
 def test_cli_dry_run_and_missing_server(tmp_path, monkeypatch):
@@ -118,7 +121,7 @@ def prefect_server(tmp_path):
                              "--no-ui"], env=env, stdout=log, stderr=subprocess.STDOUT)
     url = f"http://127.0.0.1:{port}/api"
     try:
-        deadline = time.monotonic() + 45
+        deadline = time.monotonic() + 240  # idle: ~10 s; beside other jobs on 2 cores it took 166 s
         while True:
             try:
                 with urllib.request.urlopen(url + "/health", timeout=2) as r:
@@ -172,7 +175,7 @@ def test_deployment_registered_triggered_and_completed(prefect_server, tmp_path)
         assert "t2r" in dep.tags and dep.entrypoint == "flows.evolve.evolve_on_executor"
         run = run_deployment("evolve-on-executor/nightly-synthetic", timeout=0)  # a run due now, for the runner below
 
-    served = subprocess.run(serve, env=env, capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    served = subprocess.run(serve, env=env, capture_output=True, text=True, timeout=600, cwd=tmp_path)  # a hang guard
     assert served.returncode == 0, served.stderr[-2000:]
     assert json.loads(served.stdout.strip().splitlines()[-1])["deployments"][0]["id"] == reg["deployments"][0]["id"]
     with temporary_settings({PREFECT_API_URL: prefect_server}):
@@ -191,3 +194,17 @@ def test_deployment_registered_triggered_and_completed(prefect_server, tmp_path)
         serve_schedules(sched, "pool", pool="t2r-process")
         dep = asyncio.run(read(lambda c: c.read_deployment_by_name("evolve-on-executor/nightly-synthetic")))
     assert dep.work_pool_name == "t2r-process" and dep.schedules[0].schedule.cron == "30 2 * * *"
+
+    # a run due now, executed by the process worker infra/prefect-worker.sh starts (in its own process)
+    shutil.rmtree(out)
+    with temporary_settings({PREFECT_API_URL: prefect_server}):
+        run = run_deployment("evolve-on-executor/nightly-synthetic", timeout=0)
+    worker = subprocess.run(["bash", str(ROOT / "infra" / "prefect-worker.sh"), "--api", prefect_server,
+                             "--pool", "t2r-process", "--run-once"], env=env | {"T2R_VENV": str(BIN.parent)},
+                            capture_output=True, text=True,
+                            timeout=600)  # a hang guard (loaded: minutes)
+    assert worker.returncode == 0, (worker.stdout + worker.stderr)[-2000:]
+    with temporary_settings({PREFECT_API_URL: prefect_server}):
+        final = asyncio.run(read(lambda c: c.read_flow_run(run.id)))
+    assert final.state.is_completed(), final.state
+    assert json.loads((out / "summary.json").read_text())["evaluated"] == 2  # written by the worker's flow run

@@ -18,6 +18,8 @@ from t2r.robot.urdf_loader import urdf_to_mjcf
 from t2r.sim.batched import BatchedLocomotionEnv
 from t2r.sim.task import make_dm_env
 
+from box_robot import box_quadruped_urdf
+
 
 def test_frog_urdf_loads_with_visuals(peer_frog_urdf):
     conv = urdf_to_mjcf(peer_frog_urdf)
@@ -128,29 +130,8 @@ def test_without_servo_model_joints_overspeed(peer_frog_urdf):
     assert speed > 2 * 5.4
 
 
-def _box_quadruped_urdf(path):
-    """A mesh-free quadruped URDF (boxes): any URDF robot must load into the same task."""
-    legs = []
-    for i, (x, y) in enumerate([(0.1, 0.08), (-0.1, 0.08), (0.1, -0.08), (-0.1, -0.08)]):
-        legs.append(f"""
-  <link name="upper{i}"><inertial><mass value="0.05"/><inertia ixx="1e-5" iyy="1e-5" izz="1e-5" ixy="0" ixz="0" iyz="0"/></inertial>
-    <collision><origin xyz="0 0 -0.04"/><geometry><box size="0.02 0.02 0.08"/></geometry></collision></link>
-  <link name="lower{i}"><inertial><origin xyz="0 0 -0.04"/><mass value="0.05"/><inertia ixx="1e-5" iyy="1e-5" izz="1e-5" ixy="0" ixz="0" iyz="0"/></inertial>
-    <collision><origin xyz="0 0 -0.04"/><geometry><box size="0.02 0.02 0.08"/></geometry></collision></link>
-  <joint name="hip{i}" type="revolute"><parent link="base"/><child link="upper{i}"/><origin xyz="{x} {y} 0"/>
-    <axis xyz="0 1 0"/><limit effort="3.8" velocity="5.4" lower="-1.2" upper="1.2"/></joint>
-  <joint name="knee{i}" type="revolute"><parent link="upper{i}"/><child link="lower{i}"/><origin xyz="0 0 -0.08"/>
-    <axis xyz="0 1 0"/><limit effort="3.8" velocity="5.4" lower="-1.2" upper="1.2"/></joint>""")
-    path.write_text(f"""<robot name="boxbot">
-  <link name="base"><inertial><mass value="1.0"/><inertia ixx="1e-3" iyy="1e-3" izz="1e-3" ixy="0" ixz="0" iyz="0"/></inertial>
-    <visual><geometry><box size="0.3 0.2 0.05"/></geometry></visual>
-    <collision><geometry><box size="0.3 0.2 0.05"/></geometry></collision></link>{''.join(legs)}
-</robot>""")
-    return path
-
-
 def test_any_urdf_robot_runs_in_the_task(tmp_path):
-    urdf = _box_quadruped_urdf(tmp_path / "boxbot.urdf")
+    urdf = box_quadruped_urdf(tmp_path / "boxbot.urdf")
     env = make_dm_env(urdf, SimConfig(), seed=0)
     ts = env.reset()
     assert ts.observation["observation"].shape == (36,)

@@ -39,3 +39,30 @@ def test_spawns_follow_levels_and_resets_update_them(peer_frog_urdf):
         td = env.step(td)["next"]
     assert torch.isfinite(td["observation"]).all() and env.unstable_count == 0
     env.close()
+
+
+def test_resume_on_the_curriculum_equals_uninterrupted(peer_frog_urdf, tmp_path):
+    """The curriculum's levels and generator travel in the env snapshot: a training stopped and
+    resumed on the arena ends with the same levels, curve and weights as one run straight through."""
+    from t2r.config import PPOConfig
+    from t2r.rl.ppo import train
+
+    tcfg = TerrainConfig(kind="curriculum", levels=4, cols=2, initial_max_level=2,
+                         proportions={"smooth_slope": 0.5, "stairs_up": 0.5})
+    sim = SimConfig(self_collision=False, episode_s=0.2)  # 10 control steps: resets before and after the stop
+    cfg = PPOConfig(total_frames=4 * 8 * 4, hidden=[16], steps_per_env=8, epochs=1, minibatches=2)
+
+    def mk():
+        return make_terrain_env(peer_frog_urdf, sim, tcfg, 4, seed=0)
+
+    straight = mk()
+    full = train(straight.env, cfg, seed=3)
+    stopped = mk()
+    train(stopped.env, cfg, seed=3, checkpoint_dir=tmp_path, stop_after_frames=4 * 8 * 2)
+    again = mk()
+    resumed = train(again.env, cfg, seed=3, resume_from=tmp_path)
+    assert [r["mean_reward"] for r in resumed.curve] == [r["mean_reward"] for r in full.curve]
+    np.testing.assert_array_equal(again.curriculum.levels, straight.curriculum.levels)
+    np.testing.assert_array_equal(again.spawn_xy, straight.spawn_xy)
+    pf, pr = full.actor.state_dict(), resumed.actor.state_dict()
+    assert all(torch.equal(pf[k], pr[k]) for k in pf)

@@ -17,7 +17,7 @@ from concurrent.futures import Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Sequence
+from typing import Callable, Mapping, Sequence
 
 from t2r.config import Config
 from t2r.evolution.archive import Archive, full_frames, inner_hash, record_key
@@ -138,11 +138,13 @@ class EvaluationPool:
 def evaluate_genomes(genomes: Sequence[RobotGenome], banks: Sequence[Path], cfg: Config, evaluator: Evaluator,
                      archive: Archive, *, workers: int = 1, budget_frames: int | None = None,
                      parts: Callable[[RobotGenome], str] | None = None,
-                     on_done: Callable[[Job, Evaluation], None] | None = None) -> list[tuple[Evaluation, bool]]:
+                     on_done: Callable[[Job, Evaluation], None] | None = None,
+                     init_policies: Mapping[str, str] | None = None) -> list[tuple[Evaluation, bool]]:
     """Each genome's evaluation (from the archive when it is there) and whether it was cached.
 
     The entry point for experiments that evaluate fixed sets of genomes at one budget (e.g.
-    text vs primitive initialisation); duplicates are evaluated once.
+    text vs primitive initialisation); duplicates are evaluated once. ``init_policies`` maps a
+    genome hash to the policy its training starts from (weight inheritance).
     """
     inner = inner_hash(cfg, evaluator_id(evaluator))
     short = budget_frames if budget_frames is not None and budget_frames < full_frames(cfg) else None
@@ -157,7 +159,8 @@ def evaluate_genomes(genomes: Sequence[RobotGenome], banks: Sequence[Path], cfg:
         if hit is not None:
             out[h] = (hit, True)
         else:
-            jobs.append(Job(key, g, str(archive.work_dir(record_key(h, inner))), short))
+            jobs.append(Job(key, g, str(archive.work_dir(record_key(h, inner))), short,
+                            (init_policies or {}).get(h)))
 
     def store(job: Job, ev: Evaluation) -> None:
         archive.put(job.key, job.genome, ev, parts=parts(job.genome) if parts else None, frames=job.budget_frames)

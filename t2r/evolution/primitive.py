@@ -35,8 +35,9 @@ link's frame is the normalised mesh's centre of mass; ``ground_z_m`` in the repo
 floor is). Joint frames follow :mod:`t2r.geometry.joints` (paper vertical-plane shoulders,
 horizontal knees), so a genome's axis letters mean the same for primitive and text robots.
 
-Masses: the hardware of our robots (a servo of ``servo_mass_kg`` at every joint, on the joint's
-parent link; the electronics in the base) plus the printed primitives. The printed density of
+Masses: the hardware of our robots (the bill of materials ``t2r/data/bom.yaml`` placed as the mesh
+pipeline places it: servos on each joint's parent link, horns on its child, electronics in the
+base) plus the printed primitives. The printed density of
 the body and the upper limbs is scaled so that the robot's total mass equals the target (the
 mean mass of the text robots it is compared with, or any given mass); the lower limbs keep the
 printed PLA density because length augmentation (:func:`t2r.geometry.augment.stretch_limb`)
@@ -71,7 +72,8 @@ from t2r.config import GeometryConfig
 from t2r.errors import InputError
 from t2r.geometry import manifold_ops as mo
 from t2r.geometry.joints import JointFrame, horizontal_rotation, shoulder_rotation_side
-from t2r.geometry.mass import electronics_components, mass_properties, printed_density_kg_m3, servo_component
+from t2r.geometry.bom import bom_total_kg, load_bom
+from t2r.geometry.mass import mass_properties, printed_mass_kg, robot_hardware
 from t2r.geometry.partbank import PartBank
 from t2r.geometry.slicing import LEGS, lower_name, upper_name
 from t2r.geometry.pipeline import write_urdfs
@@ -308,9 +310,10 @@ def _union(meshes: list[trimesh.Trimesh]) -> trimesh.Trimesh:
     return mo.to_trimesh(mo.union_all([mo.to_manifold(m) for m in meshes]))
 
 
-def hardware_mass_kg(cfg: GeometryConfig) -> float:
-    """Servos (one per joint) plus electronics: the mass every robot carries besides its print."""
-    return 8 * cfg.servo_mass_kg + float(sum(cfg.electronics_masses_kg.values()))
+def hardware_mass_kg(cfg: GeometryConfig | None = None) -> float:
+    """The bill of materials' hardware (servos, horns, fasteners, electronics): what every robot
+    carries besides its print, the same as the mesh pipeline's robots (``cfg`` is unused)."""
+    return bom_total_kg(load_bom())
 
 
 def primitive_model(
@@ -347,10 +350,9 @@ def primitive_model(
             child_dir=np.array([0.0, 0.0, -1.0]), profile_area_m2=math.pi * g["lower_r"] ** 2,
         ))
     # mass matching: scale the printed density of the body and upper limbs
-    rho = printed_density_kg_m3(cfg)
     scaled = [n for n in visuals if not n.endswith("_lower")]
-    lower_kg = sum(abs(visuals[n].volume) * rho for n in visuals if n.endswith("_lower"))
-    scaled_kg = sum(abs(visuals[n].volume) * rho for n in scaled)
+    lower_kg = sum(printed_mass_kg(visuals[n], cfg) for n in visuals if n.endswith("_lower"))
+    scaled_kg = sum(printed_mass_kg(visuals[n], cfg) for n in scaled)  # linear in the PLA density
     printed_target = target_mass_kg - hardware_mass_kg(cfg) - lower_kg
     if printed_target <= 0:
         raise InputError(
@@ -359,11 +361,10 @@ def primitive_model(
         )
     scale = printed_target / scaled_kg
     cfg_scaled = cfg.model_copy(update={"pla_density_g_cm3": cfg.pla_density_g_cm3 * scale})
-    comps: dict[str, list] = {n: [] for n in visuals}
-    for j in joints:
-        comps[j.parent].append(servo_component(f"servo_{j.name}", j.origin, j.rotation, cfg))
     base_com = np.asarray(visuals["base_link"].center_mass, dtype=float)
-    comps["base_link"] += electronics_components(np.array([0.0, 0.0, base_com[2]]), cfg)
+    comps: dict[str, list] = {n: [] for n in visuals}  # the mesh pipeline's hardware, from the BOM
+    for link, parts in robot_hardware(joints, np.array([0.0, 0.0, base_com[2]])).items():
+        comps[link] += parts
     masses = {n: mass_properties(visuals[n], comps[n], cfg_scaled if n in scaled else cfg) for n in visuals}
     origins = {"base_link": np.zeros(3)}
     origins.update({j.child: np.asarray(j.origin, dtype=float) for j in joints})
@@ -383,8 +384,8 @@ def primitive_model(
         "hardware_mass_kg": hardware_mass_kg(cfg),
         "printed_mass_kg": float(sum(l.mass.printed_kg for l in links.values())),
         "density_scale": float(scale),
-        "printed_density_g_cm3": {"body_and_upper": cfg.pla_density_g_cm3 * cfg.infill * scale,
-                                  "lower": cfg.pla_density_g_cm3 * cfg.infill},
+        "pla_density_g_cm3": {"body_and_upper": cfg.pla_density_g_cm3 * scale,  # before infill and shell
+                              "lower": cfg.pla_density_g_cm3},
         "volume_cm3": float(sum(abs(v.volume) for v in visuals.values()) * 1e6),
         "ground_z_m": ground_z,
         "joints": [j.to_dict() for j in joints],

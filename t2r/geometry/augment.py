@@ -15,7 +15,7 @@ import numpy as np
 import trimesh
 
 from t2r.config import GeometryConfig
-from t2r.geometry.mass import mass_properties
+from t2r.geometry.mass import with_printed
 from t2r.geometry.urdf import LinkData, RobotModel
 
 AXES = ("x", "y", "z")
@@ -50,7 +50,7 @@ def stretch_limb(link: LinkData, delta: float, cfg: GeometryConfig) -> LinkData:
     vis = link.visual.copy()
     vis.vertices = stretch_points(vis.vertices, link.origin, d, length, delta)
     hulls = [trimesh.convex.convex_hull(stretch_points(h.vertices, link.origin, d, length, delta)) for h in link.hulls]
-    mass = mass_properties(vis, [], cfg) if not link.mass.components else link.mass
+    mass = with_printed(link.mass, vis, cfg)  # same hardware (at the joint), longer print
     return replace(link, visual=vis, hulls=hulls, mass=mass)
 
 

@@ -24,7 +24,8 @@ from t2r.config import GeometryConfig, ImportConfig
 from t2r.errors import InputError
 from t2r.geometry.augment import length_variant, variant_plan
 from t2r.geometry.collision import convex_decomposition
-from t2r.geometry.mass import electronics_components, mass_properties, servo_component
+from t2r.geometry.bom import bom_total_kg, load_bom, load_print_spec
+from t2r.geometry.mass import mass_properties, robot_hardware
 from t2r.geometry.normalise import normalise_mesh, orient
 from t2r.geometry.partbank import PartBank
 from t2r.geometry.pockets import cut_link, plan_cuts
@@ -78,12 +79,10 @@ def make_model(
         elif c.min_wall_m < cfg.min_wall_m:
             warnings.append(f"{c.name}: thin wall in {c.link} ({1000 * c.min_wall_m:.1f} mm)")
     with timer("mass"):
-        comps: dict[str, list] = {n: [] for n in seg.links}
-        for j in seg.joints:
-            comps[j.parent].append(servo_component(f"servo_{j.name}", j.origin, j.rotation, cfg))
+        bom, print_spec = load_bom(), load_print_spec()
         base_com = np.asarray(printed["base_link"].center_mass)
-        comps["base_link"] += electronics_components(np.array([0.0, 0.0, base_com[2]]), cfg)
-        masses = {n: mass_properties(printed[n], comps[n], cfg) for n in seg.links}
+        comps = robot_hardware(seg.joints, np.array([0.0, 0.0, base_com[2]]), bom)
+        masses = {n: mass_properties(printed[n], comps.get(n, []), cfg, print_spec) for n in seg.links}
     with timer("coacd"):
         hulls = {n: convex_decomposition(m, cfg) for n, m in seg.links.items()}
     origins = {"base_link": np.zeros(3)}
@@ -104,6 +103,7 @@ def make_model(
         "strategy": split.strategy,
         "strategy_reason": split.reason,
         "strategy_attempts": attempts,
+        "leg_stretch": split.stretch or {"factor": 1.0, "added_m": 0.0},  # short upright legs lengthened
         "planes": split.planes
         + [{"kind": "knee", "leg": j.leg, "axis": "z", "value_m": j.plane_value} for j in seg.joints if j.kind == "knee"],
         "joints": [j.to_dict() for j in seg.joints],
@@ -123,6 +123,26 @@ def make_model(
         "warnings": warnings,
     }
     return model, part
+
+
+def mass_budget(model: RobotModel, cfg: GeometryConfig) -> dict:
+    """The robot's mass by source: printed PLA, each BOM item summed over the links, the total."""
+    bom = load_bom()
+    items: dict[str, float] = {}
+    for link in model.links.values():
+        for comp in link.mass.parts:
+            key = comp.name.split("@")[0]
+            items[key] = items.get(key, 0.0) + float(comp.mass)
+    printed = float(sum(l.mass.printed_kg for l in model.links.values()))
+    return {
+        "printed_pla_kg": printed,
+        "hardware_kg": float(sum(items.values())),
+        "bom_total_kg": bom_total_kg(bom),
+        "by_item_kg": items,
+        "total_kg": printed + float(sum(items.values())),
+        "print": {"pla_density_g_cm3": cfg.pla_density_g_cm3, "infill": cfg.infill,
+                  "shell_thickness_m": load_print_spec().shell_thickness_m},
+    }
 
 
 def write_urdfs(model: RobotModel, dest: Path, out_dir: Path, urdf_name: str, variants: int,
@@ -190,6 +210,8 @@ def build_robot(
     with timer("normalise"):
         norm, nrep = normalise_mesh(repaired, cfg, rotation=rot)
     model, part = make_model(norm, cfg, name=name, timer=timer)
+    if part["leg_stretch"]["added_m"]:  # the legs were lengthened: the robot stands lower
+        nrep.ground_z_m = float(part["leg_stretch"]["ground_z_m"])
     n_var = cfg.variants if variants is None else int(variants)
     if n_var < 0 or n_var > 3 * cfg.leg_length_steps:
         raise InputError(f"--variants {n_var}: must be between 0 and {3 * cfg.leg_length_steps}")
@@ -208,6 +230,7 @@ def build_robot(
             "volume_cm3": nrep.volume_cm3,
             "total_mass_kg": total_mass,
             "printed_mass_kg": float(sum(l.mass.printed_kg for l in model.links.values())),
+            "mass_budget": mass_budget(model, cfg),
             "source": src_name,
             "repair": rep.to_dict(),
             "normalise": nrep.to_dict(),

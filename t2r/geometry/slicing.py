@@ -8,8 +8,10 @@ Strategies (a registry; ``cfg.strategy = "auto"`` tries them in :data:`AUTO_ORDE
   mirrored to the other side. Needs legs that spread sideways (insects, frogs, lizards).
 * ``official`` – the official code's variant: the first of ``official_steps`` offsets at which
   the cut leaves exactly base + two legs per side.
-* ``upright`` – beyond the paper, for legs that stand under the body (dog, horse): horizontal
-  planes marching up from the ground; the highest one that still cuts four separate legs.
+* ``upright`` – beyond the paper, for legs that stand under the body (dog, horse, cow): the four
+  ground-reaching columns under the body (:mod:`t2r.geometry.columns`; parts hanging between
+  them stay with the body, touching legs are separated), cut by the highest horizontal plane at
+  which all four are still legs; legs too short for two joints are lengthened.
 
 Each strategy returns a :class:`LegSplit` or raises :class:`SplitFailed` with the reason.
 Knees (all strategies): horizontal slices of each leg from the bottom of the base link down to
@@ -34,10 +36,18 @@ from t2r.geometry.sections import area_curve, local_minima, profile, smooth
 
 LEGS = ("FL", "FR", "RL", "RR")
 AUTO_ORDER = ("paper", "official", "upright")
+MAX_LEG_STRETCH = 4.0  # the upright strategy lengthens short legs at most this many times
 
 
 class SplitFailed(Exception):
     """A strategy could not split the mesh; the message says what the mesh lacks."""
+
+
+class SplitRefused(PipelineError):
+    """No strategy splits the mesh into a body and four legs: the mesh's shape is the problem
+    (like bad input, the CLI exits with code 2); the message gives every strategy's reason."""
+
+    exit_code = 2
 
 
 @dataclass
@@ -53,6 +63,8 @@ class LegSplit:
     knee_top_z: float
     curves: dict = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
+    mesh: trimesh.Trimesh | None = None  # the mesh split, when the strategy changed it (legs lengthened)
+    stretch: dict | None = None  # {factor, added_m, …} when the strategy may lengthen legs
 
 
 @dataclass
@@ -140,7 +152,7 @@ def _vertical_split(
     man: Manifold, d: float, strategy: str, reason: str, cfg: GeometryConfig, curves: dict
 ) -> LegSplit:
     base, legs, dropped = _try_vertical_cut(man, d, cfg)
-    bmin, bmax = np.asarray(base.bounding_box()[:3]), np.asarray(base.bounding_box()[3:])
+    bmin = np.asarray(base.bounding_box()[:3])
     lo = np.asarray(man.bounding_box()[:3])
     hi = np.asarray(man.bounding_box()[3:])
     ground = float(lo[2])
@@ -214,51 +226,120 @@ def split_official(mesh: trimesh.Trimesh, man: Manifold, cfg: GeometryConfig) ->
     raise SplitFailed(f"none of {cfg.official_steps} offsets along ±y cuts two legs per side{last}")
 
 
-def split_upright(mesh: trimesh.Trimesh, man: Manifold, cfg: GeometryConfig) -> LegSplit:
-    """Legs standing under the body: the highest horizontal plane below which exactly four
-    separate pieces reach the ground (pieces that do not, e.g. a belly, stay with the body)."""
-    step = cfg.slice_step_m
-    z0, z1 = float(mesh.bounds[0, 2]), float(mesh.bounds[1, 2])
+def min_leg_height(cfg: GeometryConfig) -> float:
+    """The shortest leg (shoulder plane to ground) that fits two joints with their clearances:
+    the knee's ground margin, half a clearance under the knee, a full clearance plus 1 cm of
+    upper limb above it, half a clearance under the shoulder, and one slicing step of knee search."""
+    return cfg.knee_ground_margin_m + 1.5 * cfg.clearance_m + 0.01 + cfg.slice_step_m
+
+
+def stretch_legs(mesh: trimesh.Trimesh, top_z: float, target: float) -> trimesh.Trimesh:
+    """``mesh`` with everything below ``top_z`` lengthened downwards so that the lowest point is
+    ``target`` below ``top_z`` (the augmentation's stretch: only the middle half of the height
+    is stretched, so shoulders and feet keep their shape)."""
+    from t2r.geometry.augment import stretch_points
+
+    length = top_z - float(mesh.bounds[0, 2])
+    out = mesh.copy()
+    out.vertices = stretch_points(
+        np.asarray(mesh.vertices), np.array([0.0, 0.0, top_z]), np.array([0.0, 0.0, -1.0]), length, target - length
+    )
+    return out
+
+
+def _columns(man: Manifold, cfg: GeometryConfig):
+    from t2r.geometry.columns import ColumnsFailed, find_columns
+
+    try:
+        return find_columns(man, cfg.slice_step_m)
+    except ColumnsFailed as exc:
+        raise SplitFailed(f"no four ground-reaching legs under the body ({exc})") from None
+
+
+def _column_legs(man: Manifold, cols, h: float, cfg: GeometryConfig) -> tuple[dict[str, Manifold], Manifold, int]:
+    """The four legs below the plane z=h (each the piece below h standing on its foot; a piece on
+    two feet, legs touching, is split by the vertical plane half-way between their columns) and
+    the body (everything else, including parts hanging below h)."""
     total = man.volume()
-    foot_tol = max(cfg.knee_ground_margin_m, 0.05 * (z1 - z0))
-
-    def ground_pieces(h: float) -> tuple[list[Manifold], list[Manifold]]:
-        below = mo.keep_halfspace(man, np.array([0.0, 0.0, -1.0]), -h)
-        parts, _ = _significant(mo.components(below), total, cfg.min_leg_volume_fraction * 0.2)
-        feet = [p for p in parts if p.bounding_box()[2] <= z0 + foot_tol]
-        return feet, [p for p in parts if p.bounding_box()[2] > z0 + foot_tol]
-
-    zs = np.arange(z0 + cfg.knee_ground_margin_m + 2 * step, z1 - step, 2 * step)
-    counts = []
-    run_end = None
-    for i, z in enumerate(zs):
-        n = len(ground_pieces(float(z))[0])
-        counts.append(n)
-        if n == 4:
-            run_end = i
-        elif run_end is not None:
-            break
-    curves = {"z_m": zs[: len(counts)].tolist(), "n_ground_pieces": counts}
-    if run_end is None:
-        raise SplitFailed("no horizontal plane below the body cuts four separate ground-reaching legs")
-    h = float(zs[run_end])
-    if h - z0 < cfg.clearance_m * 1.5 + cfg.knee_ground_margin_m:
-        raise SplitFailed(f"the legs under the body are only {100 * (h - z0):.1f} cm tall; too short for two joints")
-    legs_list, _hanging = ground_pieces(h)  # hanging pieces (belly) stay with the body below
-    legs_list = [p for p in legs_list if p.volume() >= cfg.min_leg_volume_fraction * total]
-    if len(legs_list) != 4:
-        raise SplitFailed(f"the plane z={h:.3f} m cuts {len(legs_list)} sizeable legs, not 4")
-    above = man - mo.union_all(legs_list)  # the body plus any piece below h that is not a leg
+    below = mo.keep_halfspace(man, np.array([0.0, 0.0, -1.0]), -h)
+    pieces = mo.components(below)
+    owner: dict[str, int] = {}
+    for name in LEGS:
+        hits = [i for i, p in enumerate(pieces) if (p.slice(cols.foot_z) ^ cols.feet[name]).area() > 1e-10]
+        if not hits:
+            raise SplitFailed(f"leg {name}'s foot is not under the plane z={h:.3f} m")
+        owner[name] = max(hits, key=lambda i: pieces[i].volume())
+    legs: dict[str, Manifold] = {}
+    for name in LEGS:
+        piece = pieces[owner[name]]
+        mates = [m for m in LEGS if m != name and owner[m] == owner[name]]
+        me = cols.centres[name]
+        for m in mates:
+            other = cols.centres[m]
+            normal = np.array([me[0] - other[0], me[1] - other[1], 0.0])
+            mid = 0.5 * (me + other)
+            piece = mo.keep_halfspace(piece, normal, float(normal[:2] @ mid))
+        if mates:
+            parts = [p for p in mo.components(piece) if (p.slice(cols.foot_z) ^ cols.feet[name]).area() > 1e-10]
+            if not parts:
+                raise SplitFailed(f"legs {name} and {', '.join(mates)} touch and cannot be separated")
+            piece = max(parts, key=lambda p: p.volume())
+        if piece.volume() < cfg.min_leg_volume_fraction * total * 0.2:
+            raise SplitFailed(f"leg {name} below z={h:.3f} m holds only {piece.volume() * 1e6:.0f} cm³")
+        legs[name] = piece
+    above = man - mo.union_all(list(legs.values()))  # the body plus any piece below h that is not a leg
     base_parts, n_small = _significant(mo.components(above), total, cfg.min_leg_volume_fraction)
-    dropped = 0
     if len(base_parts) != 1:
         raise SplitFailed(f"the body above z={h:.3f} m falls into {len(base_parts)} pieces")
-    cents = [_centroid(m) for m in legs_list]
-    left = sorted([i for i in range(4) if cents[i][1] > 0], key=lambda i: -cents[i][0])
-    right = sorted([i for i in range(4) if cents[i][1] <= 0], key=lambda i: -cents[i][0])
-    if len(left) != 2 or len(right) != 2:
-        raise SplitFailed(f"the four legs are not two per side ({len(left)} left, {len(right)} right)")
-    legs = {"FL": legs_list[left[0]], "RL": legs_list[left[1]], "FR": legs_list[right[0]], "RR": legs_list[right[1]]}
+    return legs, base_parts[0], n_small
+
+
+def split_upright(mesh: trimesh.Trimesh, man: Manifold, cfg: GeometryConfig) -> LegSplit:
+    """Legs standing under the body: the four ground-reaching columns (see
+    :mod:`t2r.geometry.columns`), cut by the highest horizontal plane at which all four are
+    still legs. Parts that hang between the legs or reach the ground off the corners (an udder,
+    a tail, a low head) are not legs: they stay with the body, and what of them lies below the
+    shoulder plane goes with its clearance cut (a warning gives the volume). Legs shorter than :func:`min_leg_height` are lengthened to
+    it with the augmentation's stretch (at most ``MAX_LEG_STRETCH`` ×); the split then carries
+    the stretched mesh and ``stretch`` says by how much."""
+    z0 = float(mesh.bounds[0, 2])
+    cols = _columns(man, cfg)
+    h = cols.top_z
+    need = min_leg_height(cfg)
+    stretch = {"factor": 1.0, "added_m": 0.0}
+    warnings = []
+    if h - z0 < need - 1e-6:
+        factor = need / max(h - z0, 1e-9)
+        if factor > MAX_LEG_STRETCH:
+            raise SplitFailed(
+                f"the legs under the body are only {100 * (h - z0):.1f} cm tall; two joints with "
+                f"{100 * cfg.clearance_m:.0f} cm clearances need {100 * need:.1f} cm, more than "
+                f"{MAX_LEG_STRETCH:g}× longer"
+            )
+        stretched = stretch_legs(mesh, h, need + 1e-4)
+        man2 = mo.to_manifold(stretched)
+        if not mo.is_valid(man2):
+            raise SplitFailed(f"lengthening the {100 * (h - z0):.1f} cm legs to {100 * need:.1f} cm broke the mesh")
+        cols2 = _columns(man2, cfg)
+        if abs(cols2.top_z - h) > 2 * cfg.slice_step_m:
+            raise SplitFailed(
+                f"the legs under the body are only {100 * (h - z0):.1f} cm tall and lengthening them moved "
+                f"the shoulder plane (z={h:.3f} → {cols2.top_z:.3f} m)"
+            )
+        stretch = {
+            "factor": round(factor, 4),
+            "added_m": round(need + 1e-4 - (h - z0), 5),
+            "leg_height_m": round(h - z0, 5),
+            "min_leg_height_m": round(need, 5),
+            "volume_added_cm3": round((man2.volume() - man.volume()) * 1e6, 2),
+            "ground_z_m": float(stretched.bounds[0, 2]),
+        }
+        warnings.append(
+            f"legs lengthened ×{factor:.2f} (+{100 * stretch['added_m']:.1f} cm) to fit two joints with "
+            f"{100 * cfg.clearance_m:.0f} cm clearances"
+        )
+        mesh, man, cols = stretched, man2, cols2
+    legs, base, n_small = _column_legs(man, cols, h, cfg)
     shoulders = {}
     for name, leg in legs.items():
         prof = profile(mo.to_trimesh(leg), 2, h - 1e-4)
@@ -277,17 +358,31 @@ def split_upright(mesh: trimesh.Trimesh, man: Manifold, cfg: GeometryConfig) -> 
             child_dir=np.array([0.0, 0.0, -1.0]),
             profile_area_m2=prof.area,
         )
-    warnings = [f"{dropped + n_small} small piece(s) left by the shoulder cut were dropped"] if dropped + n_small else []
+    if n_small:
+        warnings.append(f"{n_small} small piece(s) left by the shoulder cut were dropped")
+    if cols.touching:
+        warnings.append("touching legs separated: " + ", ".join(f"{a}/{b}" for a, b in cols.touching))
+    if cols.rejected_ground_parts:
+        warnings.append(f"{cols.rejected_ground_parts} ground-reaching part(s) that are not legs stay with the body")
+    hanging = base.volume() - mo.keep_halfspace(base, np.array([0.0, 0.0, 1.0]), h + cfg.clearance_m / 2).volume()
+    if hanging > cfg.min_leg_volume_fraction * man.volume():
+        warnings.append(
+            f"{hanging * 1e6:.0f} cm³ of the body below the shoulder plane (belly, udder, tail, head) "
+            "are cut off with the shoulder clearance"
+        )
+    curves = {**cols.curves, "stop": cols.stop}
     return LegSplit(
         strategy="upright",
-        reason=f"legs under the body: highest plane cutting 4 legs at z={h:.3f} m",
-        base=base_parts[0],
+        reason=f"legs under the body: four ground-reaching columns cut at z={h:.3f} m ({cols.stop})",
+        base=base,
         legs=legs,
         shoulders=shoulders,
         planes=[{"kind": "shoulder", "axis": "z", "value_m": h}],
         knee_top_z=h - cfg.clearance_m - 0.01,
         curves=curves,
         warnings=warnings,
+        mesh=mesh if stretch["added_m"] else None,
+        stretch=stretch,
     )
 
 
@@ -315,7 +410,7 @@ def split_legs(mesh: trimesh.Trimesh, cfg: GeometryConfig) -> tuple[LegSplit, li
         attempts.append({"strategy": name, "ok": True, "reason": split.reason})
         return split, attempts
     detail = "; ".join(f"{a['strategy']}: {a['reason']}" for a in attempts)
-    raise PipelineError(f"slicing: could not separate four legs from the body ({detail})")
+    raise SplitRefused(f"slicing: could not separate four legs from the body ({detail})")
 
 
 # --------------------------------------------------------------------------- knees + links
@@ -390,7 +485,8 @@ def _link(man: Manifold, name: str, warnings: list[str], cfg: GeometryConfig) ->
 
 def segment(mesh: trimesh.Trimesh, split: LegSplit, cfg: GeometryConfig) -> Segmented:
     """Knees + clearance cuts → nine links (base_link, XX_upper, XX_lower) and eight joints,
-    ordered per leg shoulder then knee."""
+    ordered per leg shoulder then knee. ``split.mesh``, when set (legs lengthened), replaces ``mesh``."""
+    mesh = split.mesh if split.mesh is not None else mesh
     ground = float(mesh.bounds[0, 2])
     warnings = list(split.warnings)
     links: dict[str, trimesh.Trimesh] = {}

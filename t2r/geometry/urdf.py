@@ -1,6 +1,8 @@
-"""URDF export: per-link visual STL (metres, link frame), CoACD collision hulls, inertials,
-eight revolute joints (servo limits), materials, and the ``<mujoco><compiler/></mujoco>``
-extension so ``mujoco.MjModel.from_xml_path`` loads the file directly.
+"""URDF export: per-link visual STL (metres, link frame), CoACD collision hulls, inertials
+(printed part + bill-of-materials hardware, :mod:`t2r.geometry.mass`), eight revolute joints
+(servo limits, and the servo's passive ``<dynamics damping friction>`` so that any simulator
+loading the file alone sees the same joint as ours, :func:`joint_dynamics`), materials, and the
+``<mujoco><compiler/></mujoco>`` extension so ``mujoco.MjModel.from_xml_path`` loads the file directly.
 
 Link frames are parallel to the robot frame (rpy = 0); a link's origin is the origin of the
 joint that carries it (the base link's is the robot origin, the centre of mass of the
@@ -17,9 +19,10 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from t2r.config import GeometryConfig
+from t2r.config import GeometryConfig, SimConfig
 from t2r.geometry.joints import JointFrame
 from t2r.geometry.mass import MassProperties
+from t2r.robot.servo import ServoSpec
 
 MATERIALS = {
     "base_link": ("pla_body", "0.80 0.62 0.35 1.0"),
@@ -75,10 +78,24 @@ def write_meshes(model: RobotModel, mesh_dir: Path) -> dict[str, dict]:
     return refs
 
 
+def joint_dynamics(servo: ServoSpec | None = None) -> dict[str, float]:
+    """The URDF ``<dynamics>`` of every joint, from the servo model the project's simulation uses.
+
+    ``damping`` is the servo's back-EMF term effort/no_load_speed (N·m·s/rad), ``friction`` its
+    gear train's dry friction (N·m): :class:`~t2r.robot.model.Robot` sets the same two values on
+    its joints, so a plain simulator that loads the URDF sees the same passive joint.
+    """
+    servo = servo or ServoSpec.from_config(SimConfig())
+    return {"damping": float(servo.back_emf_damping), "friction": float(servo.frictionloss)}
+
+
 def urdf_xml(
-    model: RobotModel, refs: dict[str, dict], mesh_prefix: str, axes: dict[str, str], cfg: GeometryConfig
+    model: RobotModel, refs: dict[str, dict], mesh_prefix: str, axes: dict[str, str], cfg: GeometryConfig,
+    servo: ServoSpec | None = None,
 ) -> str:
-    """The URDF text. ``axes`` maps joint kind ('shoulder', 'knee') to a frame axis letter."""
+    """The URDF text. ``axes`` maps joint kind ('shoulder', 'knee') to a frame axis letter;
+    joint dynamics come from ``servo`` (default: the ``sim`` config's servo, :func:`joint_dynamics`)."""
+    dyn = joint_dynamics(servo)
     robot = ET.Element("robot", name=model.name)
     mj = ET.SubElement(robot, "mujoco")
     ET.SubElement(
@@ -118,6 +135,7 @@ def urdf_xml(
             lower=f"{-cfg.joint_limit_rad:.6g}", upper=f"{cfg.joint_limit_rad:.6g}",
             effort=f"{cfg.joint_effort_nm:.6g}", velocity=f"{cfg.joint_velocity_rad_s:.6g}",
         )
+        ET.SubElement(el, "dynamics", damping=f"{dyn['damping']:.6g}", friction=f"{dyn['friction']:.6g}")
     ET.indent(robot)
     return '<?xml version="1.0"?>\n' + ET.tostring(robot, encoding="unicode") + "\n"
 

@@ -68,11 +68,7 @@ def _link(meta: dict, part_dir: Path, name: str, origin: np.ndarray) -> LinkData
     for h in hulls:
         h.apply_translation(origin)
     m = entry["mass"]
-    mass = MassProperties(
-        mass=float(m["mass_kg"]), com=origin + np.asarray(m["com_m"], dtype=float),
-        inertia=np.asarray(m["inertia_kg_m2"], dtype=float), printed_kg=float(m["printed_kg"]),
-        components=list(m.get("components", [])),
-    )
+    mass = MassProperties.from_dict(m, com=origin + np.asarray(m["com_m"], dtype=float))
     return LinkData(name=name, visual=visual, hulls=hulls, mass=mass, origin=np.asarray(origin, dtype=float))
 
 

@@ -295,8 +295,9 @@ class BatchedLocomotionEnv(EnvBase):
         """Everything that determines the future of the batch, as tensors (checkpoint-safe).
 
         Physics state vectors, the core's bookkeeping (commands, actions, set-points, foot
-        timers, episode steps), the current observations and done flags, and each env's random
-        generator state. With :meth:`restore_on_reset` a resumed training continues bit for bit.
+        timers, episode steps), the current observations and done flags, each env's random
+        generator state and, on a terrain curriculum, its levels and generator. With
+        :meth:`restore_on_reset` a resumed training continues bit for bit.
         """
         core = self.core
         arrays = {
@@ -317,6 +318,9 @@ class BatchedLocomotionEnv(EnvBase):
             "tracked_vel": core.tracked_vel,
             "rng": np.stack([_pcg64_to_bytes(r) for r in core.rngs]),
         }
+        terrain = getattr(self, "terrain", None)  # a terrain curriculum's levels decide the next spawns
+        if terrain is not None:
+            arrays.update(terrain.snapshot_arrays())
         return {k: torch.from_numpy(np.array(v, copy=True)) for k, v in arrays.items()}
 
     def restore_on_reset(self, snapshot: dict[str, torch.Tensor]) -> None:
@@ -342,6 +346,9 @@ class BatchedLocomotionEnv(EnvBase):
         core.episode_step[:] = snap["episode_step"]
         for r, b in zip(core.rngs, snap["rng"]):
             _pcg64_from_bytes(r, b)
+        terrain = getattr(self, "terrain", None)
+        if terrain is not None and "terrain_levels" in snap:
+            terrain.restore_arrays(snap)
 
     def physics_state(self) -> np.ndarray:
         """The (N, nstate) FULLPHYSICS state vectors (a view; tests and tools may edit it)."""

@@ -29,6 +29,25 @@ class TerrainEnv:
     arena: Arena
     curriculum: TerrainCurriculum
     spawn_xy: np.ndarray  # (N, 2) where each env started its current episode
+    started: np.ndarray  # (N,) has the env spawned since the env was built (its first reset walks nothing)
+
+    def snapshot_arrays(self) -> dict[str, np.ndarray]:
+        """The curriculum's state for the env's snapshot (levels, columns, spawn points, its generator)."""
+        from t2r.sim.batched import _pcg64_to_bytes
+
+        return {"terrain_levels": self.curriculum.levels, "terrain_columns": self.curriculum.columns,
+                "terrain_spawn_xy": self.spawn_xy, "terrain_started": self.started,
+                "terrain_rng": _pcg64_to_bytes(self.curriculum.rng)}
+
+    def restore_arrays(self, snap: dict[str, np.ndarray]) -> None:
+        """Restore :meth:`snapshot_arrays` (in place: the env's spawn and reset hooks hold these arrays)."""
+        from t2r.sim.batched import _pcg64_from_bytes
+
+        self.curriculum.levels[:] = snap["terrain_levels"]
+        self.curriculum.columns[:] = snap["terrain_columns"]
+        self.spawn_xy[:] = snap["terrain_spawn_xy"]
+        self.started[:] = snap["terrain_started"].astype(bool)
+        _pcg64_from_bytes(self.curriculum.rng, snap["terrain_rng"])
 
     def mean_level(self) -> float:
         """Mean level over all envs."""
@@ -37,7 +56,8 @@ class TerrainEnv:
     def levels_by_type(self) -> dict[str, float]:
         """Mean level of the envs on each terrain type (arena column type)."""
         types = np.array(self.arena.column_types)[self.curriculum.columns]
-        return {t: float(self.curriculum.levels[types == t].mean()) for t in dict.fromkeys(types)}
+        return {str(t): float(self.curriculum.levels[types == t].mean()) for t in dict.fromkeys(types)}  # str:
+        # numpy's str_ keys would make checkpoints unloadable under torch.load(weights_only=True)
 
     def metrics(self) -> dict[str, object]:
         """What the trainer logs per iteration: ``terrain_mean_level`` and ``terrain_levels``."""
@@ -75,7 +95,7 @@ def make_terrain_env(
     env = BatchedLocomotionEnv(robot_urdf, sim, n_envs, seed=seed, arena=arena.mjcf_model, spawn_fn=spawn,
                                reset_callback=on_reset, gait_prior=gait_prior)
     holder["env"] = env
-    te = TerrainEnv(env, arena, curriculum, spawn_xy)
+    te = TerrainEnv(env, arena, curriculum, spawn_xy, started)
     env.metrics_fn = te.metrics
     env.terrain = te  # the curriculum state travels with the env the trainer holds
     return te

@@ -65,6 +65,33 @@ def _evolve(d: dict[str, Any]) -> Row:
             "goal ≥ 1.7×")
 
 
+def _rerun(d: dict[str, Any]) -> Row:
+    other = d["phases"][2]
+    return ("`t2r bench rerun`", f"`t2r run {d['prompt']}` {' '.join(d['run_args'])}",
+            f"identical rerun {d['again_s']:.1f} s ({d['again_tasks_computed']} tasks computed) = "
+            f"{d['rerun_ratio']:.1%} of the first; other preference {other['wall_s']:.1f} s, geometry "
+            f"{'reused' if d['other_preference_reused_geometry'] else 'recomputed'}",
+            f"first run {d['first_s']:.1f} s; goal ≤ {d['goal_ratio']:.0%}")
+
+
+def _fidelity(d: dict[str, Any]) -> Row:
+    per = ", ".join(f"seed {k} {_f(v.get('rho'))}" for k, v in d["per_seed"].items())
+    return ("`t2r bench fidelity`", f"{d['robots']} robots, {d['short_frames']} vs {d['full_frames']} frames",
+            f"Spearman ρ {_f(d['rho'])} ({per}; pooled {_f(d.get('rho_pooled'))}); successive halving keeping "
+            f"{d['keep_fraction']:.0%} saves {_f(d.get('time_saved_fraction'))} of the evaluation time",
+            f"two full-budget seeds agree at {_f(d.get('rho_full_seed_to_seed'))}; adopt at ρ ≥ {d['goal_rho']}")
+
+
+def _inheritance(d: dict[str, Any]) -> Row:
+    s, i = d["scratch"], d["inherited"]
+    return ("`t2r bench inheritance`", f"{d['parents']} parent/child pairs, {d['full_frames']} frames",
+            f"inherited: {i['reached_parent']}/{d['parents']} reach the parent's validation return (median "
+            f"{i['median_frames_to_parent']} frames), mean fitness {_f(i['mean_fitness'])}; ρ(scratch, inherited) "
+            f"{_f(d.get('rho_scratch_vs_inherited'))}",
+            f"from scratch: {s['reached_parent']}/{d['parents']} (median {s['median_frames_to_parent']} frames), "
+            f"mean fitness {_f(s['mean_fitness'])}")
+
+
 #: (recogniser, row maker) in the order tried
 KINDS: list[tuple[Callable[[dict], bool], Callable[[dict], Row]]] = [
     (lambda d: "amplitude_ratio_2hz" in d, _servo),
@@ -72,6 +99,9 @@ KINDS: list[tuple[Callable[[dict], bool], Callable[[dict], Row]]] = [
     (lambda d: "dmc" in d and "eval" in d, _train_dmc),
     (lambda d: "cases" in d, _env),
     (lambda d: "speedup" in d, _evolve),
+    (lambda d: d.get("benchmark") == "rerun", _rerun),
+    (lambda d: "rho_full_seed_to_seed" in d and "per_seed" in d, _fidelity),
+    (lambda d: "rho_scratch_vs_inherited" in d, _inheritance),
 ]
 
 
