@@ -715,6 +715,11 @@ def bench_evolve_cmd(
     execute(common, body)
 
 
+def _fmt(x: float | None) -> str:
+    """A figure of a benchmark line, ``n/a`` when undefined."""
+    return "n/a" if x is None else f"{x:.2f}"
+
+
 @bench_app.command("fidelity")
 def bench_fidelity_cmd(
     bank: Annotated[Optional[list[Path]], typer.Option("--bank", "-b", help="part bank: a `t2r robot` output folder or its partbank/ (repeatable)")] = None,
@@ -742,14 +747,11 @@ def bench_fidelity_cmd(
         r = bench_fidelity(list(bank), cfg, _experiment_evaluator(evaluator), robots=robots, seeds=seed_list,
                            rung=rung, out=out, cache=cache, progress=lambda msg: info(common, f"  {msg}"))
 
-        def fmt(x):
-            return "n/a" if x is None else f"{x:.2f}"
-
-        info(common, f"  Spearman ρ short ({r['short_frames']} frames) vs full ({r['full_frames']}): {fmt(r['rho'])} "
-                     f"(pooled {fmt(r['rho_pooled'])}; two full-budget seeds agree at {fmt(r['rho_full_seed_to_seed'])}); "
+        info(common, f"  Spearman ρ short ({r['short_frames']} frames) vs full ({r['full_frames']}): {_fmt(r['rho'])} "
+                     f"(pooled {_fmt(r['rho_pooled'])}; two full-budget seeds agree at {_fmt(r['rho_full_seed_to_seed'])}); "
                      f"goal ρ ≥ {r['goal_rho']}: {'adopt' if r['adopt'] else 'do not adopt'}")
         info(common, f"  successive halving keeping {r['keep_fraction']:.0%} would save "
-                     f"{fmt(r['time_saved_fraction'])} of the evaluation time → {r.get('plot')}")
+                     f"{_fmt(r['time_saved_fraction'])} of the evaluation time → {r.get('plot')}")
         return r
 
     execute(common, body)
@@ -778,16 +780,13 @@ def bench_inheritance_cmd(
                               eval_points=eval_points, out=out, cache=cache,
                               progress=lambda msg: info(common, f"  {msg}"))
 
-        def fmt(x):
-            return "n/a" if x is None else f"{x:.2f}"
-
         for arm in ("scratch", "inherited"):
             a = r[arm]
             info(common, f"  {arm}: {a['reached_parent']}/{r['parents']} reached the parent's validation return "
-                         f"(median {a['median_frames_to_parent']} frames), mean fitness {fmt(a['mean_fitness'])}, "
+                         f"(median {a['median_frames_to_parent']} frames), mean fitness {_fmt(a['mean_fitness'])}, "
                          f"{a['wall_s']:.0f} s of evaluation")
-        info(common, f"  ρ(scratch, inherited) {fmt(r['rho_scratch_vs_inherited'])}; inheritance made "
-                     f"{fmt(r['inherited_fitter_fraction'])} of the children fitter → {r.get('out')}")
+        info(common, f"  ρ(scratch, inherited) {_fmt(r['rho_scratch_vs_inherited'])}; inheritance made "
+                     f"{_fmt(r['inherited_fitter_fraction'])} of the children fitter → {r.get('out')}")
         return r
 
     execute(common, body)

@@ -144,16 +144,16 @@ def _mesh_path(urdf: Path, filename: str) -> Path:
     raise InputError(f"{urdf}: mesh {filename!r} not found next to the URDF")
 
 
+ACTUATED = ("revolute", "continuous")  # the joint types that get a servo
+
+
 def read_robot(robot: str | Path) -> RobotParts:
     """Parse the URDF that ``robot`` designates; InputError when it is not a printable robot."""
+    from t2r.robot.urdf_loader import parse_urdf
+
     urdf = resolve_urdf(robot)
-    try:
-        root = ET.parse(urdf).getroot()
-    except ET.ParseError as exc:
-        raise InputError(f"{urdf}: not valid XML ({exc})") from None
-    if root.tag != "robot":
-        raise InputError(f"{urdf}: root element is <{root.tag}>, expected <robot>")
-    joints_el = [j for j in root.findall("joint") if j.get("type") in ("revolute", "continuous")]
+    root = parse_urdf(urdf)
+    joints_el = [j for j in root.findall("joint") if j.get("type") in ACTUATED]
     parent_of: dict[str, tuple[str, np.ndarray]] = {}
     for j in root.findall("joint"):
         parent, child = j.find("parent"), j.find("child")

@@ -7,22 +7,17 @@ servos ship with ID 1: write each servo's ID before mounting it (one servo on th
 
 from __future__ import annotations
 
-import xml.etree.ElementTree as ET
 from pathlib import Path
 
 from t2r.errors import InputError
-from t2r.fabrication.robot_source import RobotParts
-
-ACTUATED = ("revolute", "continuous")  # the joint types that get a servo (as read_robot reads them)
+from t2r.fabrication.robot_source import ACTUATED, RobotParts
 
 
 def actuated_joint_names(urdf: str | Path) -> list[str]:
     """The URDF's servo joints in file order (servo ID ``first + index``)."""
-    try:
-        root = ET.parse(urdf).getroot()
-    except (OSError, ET.ParseError) as exc:
-        raise InputError(f"{urdf}: cannot read the URDF ({exc})") from None
-    return [j.get("name", "") for j in root.findall("joint") if j.get("type") in ACTUATED]
+    from t2r.robot.urdf_loader import parse_urdf
+
+    return [j.get("name", "") for j in parse_urdf(urdf).findall("joint") if j.get("type") in ACTUATED]
 
 
 def servo_ids_by_name(joint_names: list[str], urdf: str | Path, first: int = 1) -> list[int]:

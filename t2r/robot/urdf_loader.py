@@ -55,12 +55,9 @@ def _mesh_files(root: ET.Element, urdf_path: Path) -> list[tuple[str, Path]]:
     return out
 
 
-def urdf_to_mjcf(urdf_path: str | Path) -> UrdfMjcf:
-    """Convert a URDF file into MJCF text + mesh assets (visuals kept, inertia balanced).
-
-    Raises :class:`InputError` for a missing or unparsable URDF, a URDF without links, any
-    missing mesh file, or a model MuJoCo refuses to compile.
-    """
+def parse_urdf(urdf_path: str | Path) -> ET.Element:
+    """The ``<robot>`` element of a URDF file; :class:`InputError` when the file is missing, not
+    XML, not a URDF or has no ``<link>``."""
     path = Path(urdf_path)
     if not path.is_file():
         raise InputError(f"{path}: URDF file not found")
@@ -72,6 +69,17 @@ def urdf_to_mjcf(urdf_path: str | Path) -> UrdfMjcf:
         raise InputError(f"{path}: root element is <{root.tag}>, expected <robot>; is this a URDF?")
     if root.find("link") is None:
         raise InputError(f"{path}: the URDF has no <link>")
+    return root
+
+
+def urdf_to_mjcf(urdf_path: str | Path) -> UrdfMjcf:
+    """Convert a URDF file into MJCF text + mesh assets (visuals kept, inertia balanced).
+
+    Raises :class:`InputError` for a missing or unparsable URDF, a URDF without links, any
+    missing mesh file, or a model MuJoCo refuses to compile.
+    """
+    path = Path(urdf_path)
+    root = parse_urdf(path)
     meshes = _mesh_files(root, path)
     # All meshes of one folder are addressed by base name through the asset dict, so mesh
     # files may sit anywhere the URDF points to.
