@@ -555,11 +555,29 @@ def bench_servo_cmd(
     execute(common, body)
 
 
+def _bench_suite(task: str, frames: int, common: Common) -> dict[str, Any]:
+    """Benchmark 1: ``t2r train --dmc TASK`` on the dmc preset (plus the command's overrides), with its reference."""
+    import tempfile
+
+    from t2r.rl import runner
+
+    cfg = load_config(["dmc"], common.config, list(common.set or []))
+    with tempfile.TemporaryDirectory(prefix="t2r-suite-") as out:
+        s = runner.train_dmc(task, frames, cfg, Path(out) / "dmc", progress=train_progress(common))
+    ref = s.get("reference")
+    info(common, f"  {task}: return {_fmt(s['eval'].get('mean_return'))} after {s['control_steps']} control steps, "
+                 f"{s['frames_per_s']:.0f} frames/s end to end"
+                 + (f" (CleanRL {ref['return']} ± {ref['std']} at {ref['control_steps']})" if ref else ""))
+    return s
+
+
 @bench_app.command("learn")
 def bench_learn_cmd(
     robot: Annotated[Optional[Path], typer.Option("--robot", help="URDF (default: the peer frog in ../shared/testdata)")] = None,
     frames: Annotated[Optional[int], typer.Option("--frames", help="robot training frames (default ppo.total_frames)")] = None,
-    cartpole_frames: Annotated[int, typer.Option("--cartpole-frames", help="cartpole-swingup frames (0 = skip benchmark 1)")] = 0,
+    suite: Annotated[Optional[str], typer.Option("--suite", help="also train a dm-control suite task (e.g. walker-walk) with the dmc preset, against CleanRL's published return")] = None,
+    suite_frames: Annotated[int, typer.Option("--suite-frames", help="agent frames of the --suite task (CleanRL: 1 M control steps)")] = 1_000_000,
+    robot_bench: Annotated[bool, typer.Option("--robot-bench/--no-robot-bench", help="run the robot benchmark (off: --suite only)")] = True,
     eval_every: Annotated[int, typer.Option("--eval-every", help="frames between learning-curve evaluations")] = 200_000,
     grid: Annotated[bool, typer.Option("--grid/--no-grid", help="also evaluate the command grid (vel_error_mps)")] = True,
     preset: PresetOpt = None, config: ConfigOpt = None, set: SetOpt = None,
@@ -569,14 +587,13 @@ def bench_learn_cmd(
     common = Common(preset or ["quick"], config, set, show_config, json_out, debug)
 
     def body(cfg: Config) -> dict[str, Any]:
-        from t2r.rl.bench import bench_cartpole, bench_learn
+        from t2r.rl.bench import bench_learn
 
         result: dict[str, Any] = {"preset": cfg.preset}
-        if cartpole_frames > 0:
-            cp = bench_cartpole(cartpole_frames, frame_skip=4, eval_every=max(cartpole_frames // 8, 1))
-            result["cartpole"] = cp
-            info(common, f"  cartpole-swingup: return {cp.get('final_return')} after {cartpole_frames} frames "
-                         f"(reference {cp.get('reference', {}).get('return')})")
+        if suite:
+            result["suite"] = _bench_suite(suite, suite_frames, common)
+        if not robot_bench:
+            return result
         urdf = robot or default_robot_urdf()
         learn = bench_learn(urdf, cfg.sim, cfg.ppo, frames=frames, eval_every=eval_every, grid_eval=grid,
                             progress=train_progress(common))
@@ -589,6 +606,10 @@ def bench_learn_cmd(
         if "open_loop" in base:
             info(common, f"  open-loop gait alone: {base['open_loop']['distance_m']:.2f} m (lateral "
                          f"{base['open_loop']['lateral_m']:.2f}); gait search {learn['gait_prior']['wall_s']:.0f} s")
+        if "open_loop_unsteered" in base:
+            un = base["open_loop_unsteered"]
+            info(common, f"  (the open loop above steers; without steering {un['distance_m']:.2f} m, lateral "
+                         f"{un['lateral_m']:.2f})")
         if "reachable_vel_error_mps" in tr:
             ol = base.get("open_loop", {}).get("reachable_vel_error_mps")
             info(common, f"  reachable grid: vel error {tr['reachable_vel_error_mps']:.3f} m/s"

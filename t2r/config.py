@@ -409,6 +409,8 @@ class GaitPriorConfig(Section):
     clone_steps: int = Field(250, ge=1, description="control steps of every training env recorded as demonstrations")
     clone_epochs: int = Field(30, ge=1, description="regression passes over the demonstrations")
     clone_noise: float = Field(0.05, ge=0, description="joint-target noise (rad) while recording (DART)")
+    dagger_rounds: int = Field(2, ge=0, description="DAgger rounds after the first fit: the network drives, the "
+                                                    "prior labels the states it visits, refit on all (t2r.rl.imitation)")
     directions: list[Literal["x+", "x-", "y+", "y-", "yaw+", "yaw-"]] = Field(
         default_factory=lambda: ["x+", "x-", "y+", "y-", "yaw+", "yaw-"]
     )
@@ -442,6 +444,9 @@ class GaitPriorConfig(Section):
     mirror_tol: float = Field(0.15, gt=0, le=1, description="a joint's mirror partner lies within this × robot size")
     validate_top: int = Field(4, ge=1, description="best candidates per direction replayed for validation")
     validate_s: float = Field(6.0, gt=0, description="validation episode length (several envs per candidate), s")
+    steer: bool = Field(True, description="calibrate a left/right stride differential that turns the walking gait "
+                                          "by the yaw command (t2r.sim.steering)")
+    steer_max: float = Field(0.4, ge=0, lt=1, description="largest stride differential u (amplitudes × 1 ± u)")
     restart_below_score: float = Field(0.0, ge=0, description="when the restart_on pattern's validation score (m/s: its "
                                        "speed less the drift price) is below this, search again with restart_episode_s "
                                        "episodes and keep, per direction, the better validated pattern of the two "
@@ -535,9 +540,10 @@ class EvaluationConfig(Section):
 
     command_grid: bool = Field(True, description="the 27-command grid over the training ranges in validation and "
                                "test (off: validation scores the forward test alone)")
-    baselines: list[Literal["zero_action", "random_action", "open_loop"]] = Field(
-        default_factory=lambda: ["zero_action", "random_action", "open_loop"],
-        description="baselines played on the test episodes (open_loop only when a gait search ran)")
+    baselines: list[Literal["zero_action", "random_action", "open_loop", "open_loop_unsteered"]] = Field(
+        default_factory=lambda: ["zero_action", "random_action", "open_loop", "open_loop_unsteered"],
+        description="baselines played on the test episodes (open_loop: the gait prior the network is cloned from, "
+                    "steering included; open_loop_unsteered: the searched patterns alone, when steering is on)")
 
 
 class TerrainConfig(Section):
@@ -685,9 +691,10 @@ class MultiFidelityConfig(Section):
 class DmcConfig(Section):
     """`t2r train --dmc`: the batch of dm-control suite envs PPO collects from."""
 
-    n_envs: int = Field(16, ge=1, description="copies of the task stepped as one batch (torchrl SerialEnv)")
-    workers: int = Field(1, ge=1, description="processes sharing the copies (torchrl ParallelEnv; 1 = in process)")
-    frame_skip: int = Field(4, ge=1, description="action repeat (an agent frame is this many control steps)")
+    n_envs: int = Field(16, ge=1, description="copies of the task stepped as one batch (EnvPool, else a torchrl SerialEnv)")
+    threads: int = Field(0, ge=0, description="EnvPool threads stepping the copies (0 = one per copy, capped at the cores)")
+    frame_skip: int = Field(1, ge=1, description="action repeat (an agent frame is this many control steps; "
+                                                 "1 = CleanRL's published dm_control runs)")
 
 
 class EvolutionConfig(Section):

@@ -91,10 +91,21 @@ def test_train_dmc(tmp_path):
     summary = last_json(t2r("train", "--dmc", "pendulum-swingup", "--frames", "1000", "--out", str(tmp_path / "d"),
                             "--set", "ppo.hidden=[32, 32]", "--set", "ppo.steps_per_env=250", "--json"))
     assert summary["dmc"] == "pendulum-swingup" and summary["frames"] >= 1000
-    assert summary["n_envs"] == 16 and summary["workers"] == 1  # the --dmc preset batches the envs
+    assert summary["n_envs"] == 16 and summary["frame_skip"] == 1  # the --dmc preset batches the envs
+    assert summary["stepper"] == "EnvPoolDMControlEnv" and summary["control_steps"] == summary["frames"]
+    assert summary["eval_curve"][-1]["return"] == summary["eval"]["mean_return"]
     assert summary["eval"]["distance_m"] is None and summary["eval"]["mean_return"] is not None
     proc = t2r("train", "--dmc", "nosuch-task", "--frames", "10", "--out", str(tmp_path / "e"))
     assert proc.returncode == 2 and "nosuch" in proc.stderr
+
+
+def test_bench_learn_suite_reports_cleanrls_figure():
+    out = last_json(t2r("bench", "learn", "--suite", "cartpole-swingup", "--suite-frames", "2048", "--no-robot-bench",
+                        "--set", "ppo.hidden=[16]", "--set", "ppo.epochs=1", "--json"))
+    suite = out["suite"]
+    assert "trained" not in out and suite["dmc"] == "cartpole-swingup" and suite["control_steps"] >= 2048
+    assert suite["reference"]["return"] == 640.86 and suite["reference"]["control_steps"] == 1_000_000
+    assert suite["frames_per_s"] > 0 and suite["eval_curve"]
 
 
 def test_run_until_sim(tmp_path):

@@ -83,17 +83,18 @@ def test_prior_validation_and_roundtrip(tmp_path):
 
 
 def test_old_prior_files_still_load(tmp_path):
-    """A prior file written before the gait prior's steering was removed loads; those keys are ignored."""
+    """A v0.8 prior file (its per-pattern steering, since replaced by t2r.sim.steering) loads unsteered."""
     prior = GaitPrior(1.5, {"x+": _pattern(nu=3), "yaw+": _pattern(nu=3, speed=2.0)}, blend="dominant")
     new = prior.to_dict()
-    assert not {"side", "steer_max"} & set(new) and not {"steer_gain", "yaw_bias"} & set(new["patterns"]["x+"])
+    assert "side" not in new and not {"steer_gain", "yaw_bias"} & set(new["patterns"]["x+"])
     old = json.loads(json.dumps(new))
     old.update(side=[1.0, -1.0, 0.0], steer_max=0.3)
     for pat in old["patterns"].values():
         pat.update(steer_gain=-0.5, yaw_bias=0.1)
     (tmp_path / "old.json").write_text(json.dumps(old))
     back = GaitPrior.load(tmp_path / "old.json")
-    assert back.to_dict() == new
+    assert back.steer_gain == 0.0 and back.sides is None  # no steering without a calibrated gain
+    assert {k: v for k, v in back.to_dict().items() if k != "steer_max"} == {k: v for k, v in new.items() if k != "steer_max"}
     ph = np.full(3, 0.25)
     cmd = np.array([[0.3, 0.0, 0.1], [0.3, 0.0, 0.0], [0.0, 0.0, 1.0]])
     np.testing.assert_array_equal(back.offsets(ph, cmd), prior.offsets(ph, cmd))

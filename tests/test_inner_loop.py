@@ -149,8 +149,8 @@ def test_dmc_envs_are_batched():
     env.close()
     from t2r.errors import InputError
 
-    with pytest.raises(InputError, match="multiple"):
-        make_dmc_env("pendulum", "swingup", n_envs=3, workers=2)
+    with pytest.raises(InputError, match="n_envs"):
+        make_dmc_env("pendulum", "swingup", n_envs=0)
 
 
 def test_curriculum_env_in_training_moves_levels_both_ways(peer_frog_urdf):

@@ -244,15 +244,15 @@ def test_smoke_training_improves_return():
 
 
 def test_trains_on_dm_control_through_torchrl_wrapper():
-    """Env-agnostic: an unbatched DMControlEnv (pendulum) runs end to end, truncation at 1000 steps."""
+    """Env-agnostic: a dm-control task (pendulum) runs end to end, truncation at 1000 steps."""
     pytest.importorskip("dm_control")
     from t2r.rl.bench import episode_returns, make_dmc_env
 
     cfg = PPOConfig(total_frames=2 * 128, hidden=[16], steps_per_env=128, epochs=1, minibatches=2)
     res = train(lambda: make_dmc_env("pendulum", "swingup", frame_skip=8), cfg, seed=0)
     assert res.frames == 256 and res.iterations == 2 and math.isfinite(res.curve[-1]["mean_reward"])
-    rets = episode_returns(make_dmc_env("pendulum", "swingup", frame_skip=8, seed=1), res.actor, 1)
-    assert len(rets) == 1 and 0.0 <= rets[0] <= 1000.0
+    rets = episode_returns(make_dmc_env("pendulum", "swingup", frame_skip=8, seed=1, n_envs=2), res.actor)
+    assert len(rets) == 2 and all(0.0 <= r <= 1000.0 for r in rets)
 
 
 def test_sample_kl_estimator_adapts_lr_deterministically():

@@ -1,10 +1,11 @@
 # `t2r train --dmc DOMAIN-TASK` defaults (applied when no --preset is given): CleanRL's
 # ppo_continuous_action settings (2048-sample batches, 10 epochs, lr 3e-4, [64, 64]
-# networks) on a batch of 16 copies of the task, so a suite task trains at a usable speed on 2 cores.
+# networks, no action repeat) on a batch of 16 copies of the task stepped by EnvPool's C++ threads,
+# so a suite task trains at a usable speed on 2 cores.
 dmc:
   n_envs: 16
-  workers: 1
-  frame_skip: 4
+  threads: 0
+  frame_skip: 1
 ppo:
   hidden: [64, 64]
   activation: tanh

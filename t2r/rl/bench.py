@@ -1,15 +1,10 @@
-"""Learning benchmark 1: dm-control ``cartpole-swingup`` through torchrl's ``DMControlEnv``.
+"""Learning benchmarks: a dm-control suite task against CleanRL's published PPO, and our robots.
 
-Proof that the trainer itself is right: the return reached within a stated frame budget,
-against a published PPO figure. Reference: CleanRL ``ppo_continuous_action.py`` on
-``dm_control/cartpole-swingup-v0`` reports an average episodic return of **640.86 ± 11.44**
-(CleanRL docs, PPO page, dm_control table; default budget 1 M environment steps, no action
-repeat). Returns are on dm-control's 0–1000 scale; with ``frame_skip`` k each agent step sums k
-control-step rewards, so returns stay comparable, and one agent frame is k control steps.
-
-The swing-up needs a horizon of several seconds: at frame_skip 1 (dt 0.01 s) γ = 0.99 looks
-≈ 1 s ahead and learning stalls near 230 (DESIGN §5); the default here is frame_skip 4
-(γ = 0.99 → ≈ 4 s).
+Benchmark 1 is ``t2r train --dmc`` itself (:func:`t2r.rl.runner.train_dmc`, run by ``t2r bench
+learn --suite TASK``): the trainer on a task nobody tuned it for, batched by :func:`make_dmc_env`,
+against :data:`CLEANRL_DMC`. Returns are on dm-control's 0–1000 scale; with ``frame_skip`` k each
+agent frame sums k control-step rewards, so returns stay comparable; CleanRL's budget is 1 M
+control steps with no action repeat.
 """
 
 from __future__ import annotations
@@ -21,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 import torch
-from torchrl.envs import (CatTensors, Compose, DMControlEnv, DoubleToFloat, EnvBase, ParallelEnv, SerialEnv,
+from torchrl.envs import (CatTensors, Compose, DMControlEnv, DoubleToFloat, EnvBase, SerialEnv,
                           TransformedEnv)
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
@@ -30,49 +25,39 @@ from t2r.errors import InputError
 from t2r.rl.evaluate import FORWARD_KEYS, validation_summary
 from t2r.rl.ppo import OBS_KEY, train
 
-#: PPO settings that suit cartpole-swingup on one DMControlEnv (1 env, long rollouts).
-CARTPOLE_PPO = dict(
-    hidden=[64, 64],
-    steps_per_env=500,
-    epochs=10,
-    minibatches=4,
-    lr=1e-3,
-    entropy_coeff=0.0,
-    critic_coeff=0.5,
-    gamma=0.99,
-    lmbda=0.95,
-    init_log_std=-0.5,
-)
-
-#: Published reference figure (see module docstring).
-REFERENCE = {
-    "source": "CleanRL ppo_continuous_action.py, dm_control/cartpole-swingup-v0 (docs, PPO page)",
-    "return": 640.86,
-    "std": 11.44,
-    "env_steps": 1_000_000,
-    "action_repeat": 1,
+#: CleanRL ``ppo_continuous_action.py`` on gymnasium's ``dm_control/<task>-v0`` (CleanRL docs, PPO
+#: page, dm_control table, tag v1.0.0-13-gcbd83f6): mean episodic return ± std over seeds after
+#: its default 1 M environment steps, action repeat 1, [64, 64] tanh networks.
+CLEANRL_DMC: dict[str, dict[str, Any]] = {
+    task: {"source": "CleanRL ppo_continuous_action.py (docs, PPO page, dm_control table)", "return": r, "std": sd,
+           "control_steps": 1_000_000, "action_repeat": 1}
+    for task, (r, sd) in {"cartpole-swingup": (640.86, 11.44), "walker-walk": (392.51, 56.25),
+                          "walker-run": (125.92, 10.01), "cheetah-run": (432.56, 82.54),
+                          "quadruped-walk": (239.03, 66.17), "hopper-hop": (0.52, 0.48)}.items()
 }
 
 
 def make_dmc_env(domain: str, task: str, *, frame_skip: int = 1, seed: int | None = None, n_envs: int = 1,
-                 workers: int = 1) -> EnvBase:
-    """A dm-control suite task as a torchrl env with one flat float32 ``"observation"`` entry.
+                 threads: int = 0) -> EnvBase:
+    """A batch of ``n_envs`` copies of a dm-control suite task as one torchrl env with a flat float32 ``"observation"``.
 
-    ``n_envs`` > 1 batches that many copies: a :class:`~torchrl.envs.SerialEnv` in this process,
-    or with ``workers`` > 1 a :class:`~torchrl.envs.ParallelEnv` of ``workers`` processes each
-    stepping a SerialEnv of ``n_envs / workers`` copies (torchrl seeds every copy differently).
+    Stepped by EnvPool's C++ threads (``threads``; 0 = one per copy, capped at the cores) where
+    EnvPool is installed and has the task (:mod:`t2r.rl.envpool_dmc`); otherwise torchrl's
+    ``DMControlEnv`` in a :class:`~torchrl.envs.SerialEnv` (dm-control's Python, ≈ 10× slower).
+    A batch of one keeps its batch dimension. Every copy is seeded differently.
     """
-    if n_envs < 1 or workers < 1 or n_envs % workers:
-        raise InputError(f"dmc.n_envs {n_envs} must be a positive multiple of dmc.workers {workers}")
-    if n_envs == 1:
-        env = _single_dmc_env(domain, task, frame_skip)
-    elif workers == 1:
-        env = SerialEnv(n_envs, partial(_single_dmc_env, domain, task, frame_skip))
+    if n_envs < 1:
+        raise InputError(f"dmc.n_envs {n_envs} must be ≥ 1")
+    from t2r.rl.envpool_dmc import EnvPoolDMControlEnv, envpool_available, envpool_task_id
+
+    task_id = envpool_task_id(domain, task) if envpool_available() else None
+    if task_id is not None:
+        env: EnvBase = EnvPoolDMControlEnv(task_id, n_envs, frame_skip=frame_skip, num_threads=threads,
+                                           seed=0 if seed is None else seed)
     else:
-        env = ParallelEnv(workers, partial(_serial_dmc_env, domain, task, frame_skip, n_envs // workers),
-                          mp_start_method="spawn")
-    if seed is not None:
-        env.set_seed(seed)
+        env = SerialEnv(n_envs, partial(_single_dmc_env, domain, task, frame_skip))
+        if seed is not None:
+            env.set_seed(seed)
     return env
 
 
@@ -88,10 +73,6 @@ def _single_dmc_env(domain: str, task: str, frame_skip: int) -> EnvBase:
     return TransformedEnv(base, Compose(DoubleToFloat(), flat))
 
 
-def _serial_dmc_env(domain: str, task: str, frame_skip: int, n: int) -> EnvBase:
-    return SerialEnv(n, partial(_single_dmc_env, domain, task, frame_skip))
-
-
 def parse_dmc(name: str) -> tuple[str, str]:
     """``"cartpole-swingup"`` → ``("cartpole", "swingup")``."""
     if "-" not in name:
@@ -100,66 +81,11 @@ def parse_dmc(name: str) -> tuple[str, str]:
     return domain, task
 
 
-def episode_returns(env: EnvBase, actor, episodes: int = 1, max_steps: int = 10_000) -> list[float]:
-    """Returns of ``episodes`` deterministic episodes (mean of the TanhNormal) on ``env``."""
-    out = []
+def episode_returns(env: EnvBase, actor, max_steps: int = 10_000) -> list[float]:
+    """Returns of one deterministic episode (mean of the TanhNormal) on each copy of the batched ``env``."""
     with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
-        for _ in range(episodes):
-            td = env.rollout(max_steps, actor, break_when_any_done=True)
-            out.append(float(td["next", "reward"].sum()))
-    return out
-
-
-def bench_cartpole(
-    frames: int,
-    cfg: PPOConfig | None = None,
-    *,
-    frame_skip: int = 4,
-    seed: int = 0,
-    eval_every: int = 0,
-    eval_episodes: int = 2,
-    progress=None,
-) -> dict[str, Any]:
-    """Train PPO on cartpole-swingup for ``frames`` agent frames and report return vs frames.
-
-    ``cfg`` defaults to :data:`CARTPOLE_PPO`; ``eval_every`` (frames) adds deterministic
-    evaluations to the learning curve. Returns a JSON-ready dict with the final deterministic
-    return, the curve, throughput and the published reference.
-    """
-    cfg = (cfg or PPOConfig(**CARTPOLE_PPO)).model_copy(update={"total_frames": int(frames)})
-    eval_env = make_dmc_env("cartpole", "swingup", frame_skip=frame_skip, seed=seed + 10_000)
-
-    def eval_fn(actor, _frames):
-        rets = episode_returns(eval_env, actor, eval_episodes)
-        return {"mean_return": sum(rets) / len(rets)}
-
-    t0 = time.perf_counter()
-    res = train(
-        lambda: make_dmc_env("cartpole", "swingup", frame_skip=frame_skip),
-        cfg,
-        seed=seed,
-        eval_fn=eval_fn,
-        eval_every=eval_every,
-        progress=progress,
-    )
-    wall = time.perf_counter() - t0
-    final = res.evals[-1]["mean_return"] if res.evals else float("nan")
-    return {
-        "task": "cartpole-swingup",
-        "frame_skip": frame_skip,
-        "gamma": cfg.gamma,
-        "frames": res.frames,
-        "control_steps": res.frames * frame_skip,
-        "wall_s": wall,
-        "frames_per_s": res.frames / wall,
-        "final_return": final,
-        "eval_curve": [
-            {"frames": e["frames"], "wall_s": e["wall_s"], "return": e["mean_return"]} for e in res.evals
-        ],
-        "train_curve": [{"frames": r["frames"], "episode_return": r["episode_return"]} for r in res.curve],
-        "reference": REFERENCE,
-        "ppo": cfg.model_dump(mode="json"),
-    }
+        td = env.rollout(max_steps, actor, break_when_any_done=True)
+    return [float(r) for r in td["next", "reward"].reshape(td.batch_size[0], td.batch_size[-1]).sum(-1)]
 
 
 # --------------------------------------------------------------------------- benchmarks 2 and 3

@@ -10,13 +10,19 @@ network that already walks and whose every output it may change.
 
 The demonstrations are collected DART-style (Laskey et al. 2017): the env is driven by the expert
 action plus Gaussian noise of ``noise`` rad, so the network also sees the states just off the
-expert's path and learns the expert's action there.
+expert's path and learns the expert's action there. Then ``dagger_rounds`` rounds of DAgger (Ross
+et al. 2011): the network itself drives the env, the expert labels every state the network
+visits, and the network is refitted on all the data so far, so it learns to recover from its own
+mistakes instead of compounding them (a clone fitted to 0.05 rad can still walk a fraction of its
+expert's distance). The expert is a function of what the network observes (clock, command), the
+prior's steering included, so the network can represent it exactly.
 """
 
 from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import torch
@@ -36,10 +42,14 @@ class CloneReport:
     mse_action: float  # mean squared error of the cloned action, in action units
     rms_rad: float  # root-mean-square error of the cloned joint target, rad
     wall_s: float
+    dagger_rounds: int = 0
+    #: per DAgger round: rms (rad) of the network's own actions against the expert's on the states it drove to
+    dagger_rms_rad: tuple[float, ...] = ()
 
-    def to_dict(self) -> dict[str, float]:
+    def to_dict(self) -> dict[str, Any]:
         return {"samples": self.samples, "epochs": self.epochs, "mse_action": self.mse_action,
-                "rms_rad": self.rms_rad, "wall_s": self.wall_s}
+                "rms_rad": self.rms_rad, "wall_s": self.wall_s, "dagger_rounds": self.dagger_rounds,
+                "dagger_rms_rad": list(self.dagger_rms_rad)}
 
 
 def expert_actions(env, prior) -> np.ndarray:
@@ -69,15 +79,32 @@ def collect_demonstrations(env, prior, steps: int, *, noise: float = 0.05, seed:
     return torch.cat(obs), torch.cat(acts)
 
 
+def collect_on_policy(env, ac: ActorCritic, prior, steps: int) -> tuple[torch.Tensor, torch.Tensor, float]:
+    """(observations, expert actions, rms of the network's actions against the expert's, rad) over ``steps``
+    control steps of every env of ``env``, driven by the network's deterministic action (a DAgger round)."""
+    scale = env.core.cfg.action_scale
+    obs, acts, sq = [], [], 0.0
+    td = env.reset()
+    with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+        for _ in range(steps):
+            expert = torch.as_tensor(expert_actions(env, prior), dtype=torch.float32)
+            obs.append(td["observation"].clone())
+            acts.append(expert)
+            td = ac.actor(td)
+            sq += float((td["action"] - expert).square().mean())
+            _, td = env.step_and_maybe_reset(td)
+    return torch.cat(obs), torch.cat(acts), float(np.sqrt(sq / max(steps, 1))) * scale
+
+
 def fit_actor(ac: ActorCritic, obs: torch.Tensor, actions: torch.Tensor, *, epochs: int = 30, lr: float = 1e-3,
-              batch: int = 4096, seed: int = 0) -> float:
+              batch: int = 4096, seed: int = 0, normalizer_obs: torch.Tensor | None = None) -> float:
     """Regress the actor's deterministic action onto ``actions``; returns the final MSE (action units).
 
-    The observation normaliser takes the demonstrations' statistics first (PPO's running update
-    continues from them).
+    The observation normaliser takes the statistics of ``normalizer_obs`` (default: ``obs``; the new
+    samples only, when refitting on aggregated data) first (PPO's running update continues from them).
     """
     if isinstance(ac.normalizer, RunningMeanStd):
-        ac.normalizer.update(obs)
+        ac.normalizer.update(obs if normalizer_obs is None else normalizer_obs)
     params = [p for p in ac.actor.parameters() if p.requires_grad]
     opt = torch.optim.Adam(params, lr=lr)
     gen = torch.Generator().manual_seed(seed)
@@ -101,11 +128,19 @@ def fit_actor(ac: ActorCritic, obs: torch.Tensor, actions: torch.Tensor, *, epoc
 
 
 def clone_gait(ac: ActorCritic, env, prior, *, steps: int, epochs: int = 30, noise: float = 0.05,
-               lr: float = 1e-3, seed: int = 0) -> CloneReport:
-    """Collect demonstrations of ``prior`` on ``env`` and fit ``ac``'s actor to them (in place)."""
+               lr: float = 1e-3, seed: int = 0, dagger_rounds: int = 0) -> CloneReport:
+    """Collect demonstrations of ``prior`` on ``env`` and fit ``ac``'s actor to them (in place), then
+    ``dagger_rounds`` DAgger rounds (the module doc)."""
     t0 = time.perf_counter()
     obs, acts = collect_demonstrations(env, prior, steps, noise=noise, seed=seed)
     mse = fit_actor(ac, obs, acts, epochs=epochs, lr=lr, seed=seed)
+    own_rms = []
+    for r in range(dagger_rounds):
+        new_obs, new_acts, rms = collect_on_policy(env, ac, prior, steps)
+        own_rms.append(round(rms, 4))
+        obs, acts = torch.cat([obs, new_obs]), torch.cat([acts, new_acts])
+        mse = fit_actor(ac, obs, acts, epochs=epochs, lr=lr, seed=seed + 1 + r, normalizer_obs=new_obs)
     scale = env.core.cfg.action_scale
     return CloneReport(samples=int(obs.shape[0]), epochs=epochs, mse_action=mse,
-                       rms_rad=float(np.sqrt(mse)) * scale, wall_s=time.perf_counter() - t0)
+                       rms_rad=float(np.sqrt(mse)) * scale, wall_s=time.perf_counter() - t0,
+                       dagger_rounds=dagger_rounds, dagger_rms_rad=tuple(own_rms))

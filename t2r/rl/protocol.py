@@ -11,7 +11,9 @@ One place decides:
 * **the evaluation** — :func:`~t2r.rl.evaluate.locomotion_eval`: the 20 s forward test at
   0.3 m/s, the command grid and, on test episodes, the reachable grid;
 * **the baselines** — on the same test episodes: ``zero_action``, ``random_action`` and, when a
-  gait search ran, ``open_loop`` (its best patterns played with no policy);
+  gait search ran, ``open_loop`` (the prior the network is cloned from, played with no policy:
+  the searched patterns, steered by the yaw command when steering was calibrated) and
+  ``open_loop_unsteered`` (the searched patterns alone; only when the prior steers);
 * **where the actions come from** — ``action_source``: ``"policy"`` when the network alone
   outputs the joint targets, ``"policy+gait_prior"`` for a residual on the open-loop prior.
 """
@@ -28,8 +30,10 @@ from t2r.config import EvaluationConfig, SimConfig, TerrainConfig
 from t2r.errors import InputError
 from t2r.rl.evaluate import TEST_SEED, VALIDATION_SEED, forward_test, locomotion_eval
 
-#: baseline name → actor kind of :class:`ScriptedActor` and whether the gait prior plays under it
-BASELINES = {"zero_action": ("zero", False), "random_action": ("random", False), "open_loop": ("zero", True)}
+#: baseline name → actor kind of :class:`ScriptedActor` and which gait prior plays under it (None, the
+#: protocol's ``"prior"``, or its ``"unsteered"`` copy)
+BASELINES = {"zero_action": ("zero", None), "random_action": ("random", None), "open_loop": ("zero", "prior"),
+             "open_loop_unsteered": ("zero", "unsteered")}
 
 
 class ScriptedActor:
@@ -78,11 +82,26 @@ class LocomotionProtocol:
         """``"policy"`` when the network alone outputs the joint targets, else ``"policy+gait_prior"``."""
         return "policy" if self.env_prior is None else "policy+gait_prior"
 
-    def make_env(self, n: int, episodes_seed: int = 0, *, with_prior: bool | None = None):
-        """A batched env of ``n`` envs seeded ``seed + episodes_seed``; ``with_prior`` overrides the protocol's prior."""
+    @property
+    def unsteered_prior(self):
+        """The prior without its steering (the searched patterns alone), or None when it does not steer."""
+        if self.prior is None or not self.prior.steer_gain:
+            return None
+        import dataclasses
+
+        return dataclasses.replace(self.prior, steer_gain=0.0)
+
+    def make_env(self, n: int, episodes_seed: int = 0, *, with_prior=None):
+        """A batched env of ``n`` envs seeded ``seed + episodes_seed``; ``with_prior`` overrides the protocol's
+        prior: True (the protocol's prior), False (none) or a :class:`~t2r.sim.gait_prior.GaitPrior`."""
         from t2r.sim.batched import BatchedLocomotionEnv
 
-        prior = self.env_prior if with_prior is None else (self.prior if with_prior else None)
+        if with_prior is None:
+            prior = self.env_prior
+        elif isinstance(with_prior, bool):
+            prior = self.prior if with_prior else None
+        else:
+            prior = with_prior
         return BatchedLocomotionEnv(self.urdf, self.sim, n, seed=self.seed + episodes_seed, gait_prior=prior)
 
     def training_env(self):
@@ -142,11 +161,12 @@ class LocomotionProtocol:
             env = self.make_env(self.sim.n_envs, episodes_seed=1)
             try:
                 rep = clone_gait(ac, env, self.prior, steps=gp.clone_steps, epochs=gp.clone_epochs,
-                                 noise=gp.clone_noise, seed=self.seed)
+                                 noise=gp.clone_noise, seed=self.seed, dagger_rounds=gp.dagger_rounds)
             finally:
                 env.close()
             if progress is not None:
-                progress(f"gait cloned into the policy: {rep.samples} samples, rms {rep.rms_rad:.3f} rad, "
+                dag = (f", DAgger rounds' own-state rms {list(rep.dagger_rms_rad)} rad" if rep.dagger_rounds else "")
+                progress(f"gait cloned into the policy: {rep.samples} samples, rms {rep.rms_rad:.3f} rad{dag}, "
                          f"{rep.wall_s:.0f} s")
             return {"clone": rep.to_dict()}
 
@@ -179,8 +199,10 @@ class LocomotionProtocol:
         spec = probe.action_spec
         probe.close()
         out: dict[str, dict[str, Any]] = {}
-        for name, (kind, with_prior) in BASELINES.items():
-            if name not in self.evaluation.baselines or (with_prior and self.prior is None):
+        priors = {None: False, "prior": self.prior, "unsteered": self.unsteered_prior}
+        for name, (kind, which) in BASELINES.items():
+            with_prior = priors[which]
+            if name not in self.evaluation.baselines or with_prior is None:
                 continue
             t0 = time.perf_counter()
             row = self.evaluate(ScriptedActor(spec, kind, self.seed), TEST_SEED, reachable=self.grid and not forward_only,

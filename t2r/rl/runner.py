@@ -107,7 +107,8 @@ def train_robot(
     files: dict[str, Callable[[Path], Any]] = {}
     if prior is not None:
         extra["gait_prior"] = {"wall_s": round(time.perf_counter() - t0, 2), "use": sim.gait_prior.use,
-                               "speeds": {k: round(p.speed, 4) for k, p in prior.patterns.items()}}
+                               "speeds": {k: round(p.speed, 4) for k, p in prior.patterns.items()},
+                               "steering": prior.meta.get("steering")}
         files["gait_prior.json"] = prior.save
     if previous is not None:
         extra["resumed_from"] = {"checkpoint": str(previous["checkpoint"]), "frames": previous["frames"]}
@@ -174,7 +175,8 @@ def inherit_weights(policy: str | Path) -> Callable:
 
 
 def gait_prior_for(urdf: str | Path, sim, progress: Callable | None = None):
-    """The gait prior of ``sim.gait_prior`` for ``urdf`` (searched now), or None when disabled."""
+    """The gait prior of ``sim.gait_prior`` for ``urdf`` (searched now, then its steering calibrated when
+    ``sim.gait_prior.steer``; the calibration report is ``meta["steering"]``), or None when disabled."""
     if not sim.gait_prior.enabled:
         return None
     from t2r.sim.gait_search import search_gait_prior
@@ -184,6 +186,16 @@ def gait_prior_for(urdf: str | Path, sim, progress: Callable | None = None):
             progress(GaitSearchProgress(r.round + 1, sim.gait_prior.rounds, r.best_speed, r.wall_s, r.restart))
 
     prior, _ = search_gait_prior(urdf, sim, progress=report)
+    if sim.gait_prior.steer:
+        import dataclasses
+
+        from t2r.sim.steering import calibrate_steering
+
+        prior, rep = calibrate_steering(urdf, sim, prior)
+        prior = dataclasses.replace(prior, meta={**prior.meta, "steering": rep})
+        if progress is not None:
+            progress("steering: " + (f"gain {rep['gain']:.2f} per rad/s (yaw rate {rep['yaw_rate']})"
+                                     if rep["gain"] else f"off ({rep['reason']})"))
     return prior
 
 
@@ -214,12 +226,14 @@ class GaitSearchProgress:
 
 def train_dmc(name: str, frames: int, cfg: Config, out_dir: str | Path, frame_skip: int | None = None,
               progress: Callable | None = None) -> dict[str, Any]:
-    """Train PPO on a dm-control suite task (``DOMAIN-TASK``) through torchrl's DMControlEnv.
+    """Train PPO on a dm-control suite task (``DOMAIN-TASK``), batched by :func:`~t2r.rl.bench.make_dmc_env`.
 
-    Collects from a batch of ``dmc.n_envs`` copies (``dmc.workers`` processes) with
-    ``dmc.frame_skip`` (or ``frame_skip``); evaluates on two deterministic episodes of a copy of its own.
+    Collects from ``dmc.n_envs`` copies with ``dmc.frame_skip`` (or ``frame_skip``); evaluates on two
+    deterministic episodes of a batch of its own. The summary adds control steps (frames ×
+    frame skip), both rates, the evaluation curve and CleanRL's published return for the task
+    where :data:`~t2r.rl.bench.CLEANRL_DMC` has it.
     """
-    from t2r.rl.bench import episode_returns, make_dmc_env, parse_dmc
+    from t2r.rl.bench import CLEANRL_DMC, episode_returns, make_dmc_env, parse_dmc
 
     domain, task = parse_dmc(name)
     skip = cfg.dmc.frame_skip if frame_skip is None else int(frame_skip)
@@ -228,21 +242,31 @@ def train_dmc(name: str, frames: int, cfg: Config, out_dir: str | Path, frame_sk
     ppo = cfg.ppo.model_copy(update={"total_frames": int(frames), "keep_best": keep})
     cfg = cfg.model_copy(update={"ppo": ppo})
     make_dmc_env(domain, task, frame_skip=skip).close()  # fail fast on a bad name
+    eval_env = make_dmc_env(domain, task, frame_skip=skip, seed=10_000, n_envs=2)
 
     def eval_fn(actor, _frames):
-        env = make_dmc_env(domain, task, frame_skip=skip, seed=10_000)
-        try:
-            rets = episode_returns(env, actor, episodes=2)
-        finally:
-            env.close()
+        eval_env.set_seed(10_000)  # the same two episodes at every evaluation
+        rets = episode_returns(eval_env, actor)
         return {"mean_return": sum(rets) / len(rets)}
 
     d = cfg.dmc
-    return _train_and_write(lambda: make_dmc_env(domain, task, frame_skip=skip, seed=cfg.ppo.seed, n_envs=d.n_envs,
-                                                 workers=d.workers),
-                            cfg, out_dir, eval_fn, progress,
-                            {"dmc": name, "frame_skip": skip, "n_envs": d.n_envs, "workers": d.workers},
-                            robot_keys=False)
+    try:
+        summary = _train_and_write(lambda: make_dmc_env(domain, task, frame_skip=skip, seed=cfg.ppo.seed,
+                                                        n_envs=d.n_envs, threads=d.threads),
+                                   cfg, out_dir, eval_fn, progress,
+                                   {"dmc": name, "frame_skip": skip, "n_envs": d.n_envs, "threads": d.threads,
+                                    "stepper": type(eval_env).__name__},
+                                   robot_keys=False)
+    finally:
+        eval_env.close()
+    summary["control_steps"] = summary["frames"] * skip
+    summary["control_steps_per_s"] = round(summary["frames_per_s"] * skip, 1)
+    metrics = json.loads((Path(out_dir) / "metrics.json").read_text())
+    summary["eval_curve"] = [{"frames": e["frames"], "control_steps": e["frames"] * skip,
+                              "return": e.get("mean_return")} for e in metrics.get("evals", [])]
+    if name in CLEANRL_DMC:
+        summary["reference"] = CLEANRL_DMC[name]
+    return summary
 
 
 def _train_and_write(env_fn, cfg: Config, out_dir, eval_fn, progress, extra: dict, robot_keys: bool,

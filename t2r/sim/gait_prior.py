@@ -75,6 +75,11 @@ class GaitPrior:
     full_at: float = 1.0  # a pattern plays at full amplitude from this fraction of its speed up
     blend: str = "sum"  # "sum" (module doc) or "dominant": only the largest weight plays
     meta: dict = field(default_factory=dict)
+    #: steering (:mod:`t2r.sim.steering`): joint sides (+1 left, −1 right, 0 on the midplane) and the
+    #: stride differential per rad/s of yaw command (0 = no steering), capped at ± ``steer_max``
+    sides: np.ndarray | None = None
+    steer_gain: float = 0.0
+    steer_max: float = 0.5
 
     def __post_init__(self) -> None:
         unknown = set(self.patterns) - set(DIRECTIONS)
@@ -85,6 +90,8 @@ class GaitPrior:
         sizes = {p.amp.size for p in self.patterns.values()}
         if len(sizes) > 1:
             raise InputError(f"gait prior: patterns disagree on the joint count {sorted(sizes)}")
+        if self.sides is not None and sizes and np.asarray(self.sides).size not in sizes:
+            raise InputError(f"gait prior: {np.asarray(self.sides).size} joint sides for {sizes.pop()} joints")
 
     @property
     def n_joints(self) -> int:
@@ -120,28 +127,49 @@ class GaitPrior:
         w[:, linear] /= np.maximum(total, 1.0)
         return w
 
+    def steering(self, commands: np.ndarray) -> np.ndarray | None:
+        """Per-joint amplitude factors (N, nu) of the linear gaits for commands (N, 3), or None without steering.
+
+        The yaw command asks for a stride differential ``u = clip(steer_gain · yaw, ±steer_max)``:
+        joints on the left play their amplitude × (1 + u), on the right × (1 − u).
+        """
+        if not self.steer_gain or self.sides is None:
+            return None
+        yaw = np.asarray(commands, dtype=np.float64)[:, 2]
+        u = np.clip(self.steer_gain * yaw, -self.steer_max, self.steer_max)
+        return 1.0 + u[:, None] * np.asarray(self.sides, dtype=np.float64)[None, :]
+
     def offsets(self, phase: np.ndarray, commands: np.ndarray) -> np.ndarray:
-        """Prior joint offsets (N, nu) for clock phases (N,) in cycles and commands (N, 3)."""
+        """Prior joint offsets (N, nu) for clock phases (N,) in cycles and commands (N, 3), steered when set."""
         w = self.weights(commands)
+        factors = self.steering(commands)
         out = np.zeros((w.shape[0], self.n_joints))
-        for k, pat in enumerate(self.patterns.values()):
-            if w[:, k].any():
-                out += w[:, k : k + 1] * pat.offsets(phase)
+        for k, (name, pat) in enumerate(self.patterns.items()):
+            if not w[:, k].any():
+                continue
+            off = pat.offsets(phase)
+            if factors is not None and DIRECTIONS[name][2] == 0.0:  # a walking gait turns by its strides
+                off = pat.bias[None, :] + (off - pat.bias[None, :]) * factors
+            out += w[:, k : k + 1] * off
         return out
 
     # ------------------------------------------------------------------ io
     def to_dict(self) -> dict:
         return {"freq_hz": float(self.freq_hz), "min_speed": float(self.min_speed), "full_at": float(self.full_at),
                 "blend": self.blend,
-                "patterns": {k: p.to_dict() for k, p in self.patterns.items()}, "meta": self.meta}
+                "patterns": {k: p.to_dict() for k, p in self.patterns.items()}, "meta": self.meta,
+                "sides": None if self.sides is None else np.asarray(self.sides, float).tolist(),
+                "steer_gain": float(self.steer_gain), "steer_max": float(self.steer_max)}
 
     @classmethod
     def from_dict(cls, d: dict, source: str = "gait prior") -> GaitPrior:
         """Read :meth:`to_dict`'s output; keys it does not write (those of older files) are ignored."""
         try:
+            sides = d.get("sides")
             return cls(float(d["freq_hz"]), {k: GaitPattern.from_dict(v) for k, v in d["patterns"].items()},
                        float(d.get("min_speed", 0.02)), float(d.get("full_at", 1.0)), str(d.get("blend", "sum")),
-                       dict(d.get("meta", {})))
+                       dict(d.get("meta", {})), None if sides is None else np.asarray(sides, float),
+                       float(d.get("steer_gain", 0.0)), float(d.get("steer_max", 0.5)))
         except (KeyError, TypeError, ValueError) as exc:
             raise InputError(f"{source}: not a gait prior ({exc.__class__.__name__}: {exc})") from None
 

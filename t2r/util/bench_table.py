@@ -41,16 +41,27 @@ def _learn(d: dict[str, Any]) -> Row:
            f"falls {t['falls']}, reachable-grid error {_f(t.get('reachable_vel_error_mps'), 3)} m/s, "
            f"slip {_f(t.get('foot_slip_mps'))} m/s, {d['budget_wall_s']:.0f} s, e2e/env-only "
            f"{_f(d['throughput'].get('ratio'))}")
+    def loop(name: str, row: dict[str, Any] | None) -> str:
+        return (f", {name} {row['distance_m']:.2f} m (lateral {row['lateral_m']:.2f}, reachable "
+                f"{_f(row.get('reachable_vel_error_mps'), 3)})" if row else "")
+
+    steered = "open_loop_unsteered" in b
     base = (f"zero {b['zero_action']['distance_m']:.2f} m, random {b['random_action']['distance_m']:.2f} m"
-            + (f", open loop {ol['distance_m']:.2f} m (lateral {ol['lateral_m']:.2f}, reachable "
-               f"{_f(ol.get('reachable_vel_error_mps'), 3)})" if ol else ""))
+            + loop("steered open loop" if steered else "open loop", ol)
+            + loop("unsteered open loop", b.get("open_loop_unsteered")))
     return ("`t2r bench learn`", f"{_subject(d)} seed {seed}", fig, base)
 
 
 def _train_dmc(d: dict[str, Any]) -> Row:
+    ref = d.get("reference")
+    steps = d.get("control_steps", d["frames"] * d.get("frame_skip", 1))
+    base = "goal ≥ 1000 frames/s"
+    if ref:
+        base = f"CleanRL PPO {ref['return']:.0f} ± {ref['std']:.0f} at {ref['control_steps']:,} control steps; " + base
     return ("`t2r train --dmc`", d["dmc"],
-            f"return {_f(d['eval'].get('mean_return'), 1)} after {d['frames']} frames, {d['frames_per_s']:.0f} frames/s "
-            f"end to end ({d.get('n_envs', 1)} envs)", "goal ≥ 1000 frames/s")
+            f"return {_f(d['eval'].get('mean_return'), 1)} after {steps:,} control steps (frame skip "
+            f"{d.get('frame_skip', 1)}), {d['frames_per_s']:.0f} frames/s end to end ({d.get('n_envs', 1)} envs, "
+            f"{d.get('stepper', 'DMControlEnv')})", base)
 
 
 def _env(d: dict[str, Any]) -> Row:
@@ -84,7 +95,8 @@ def _fidelity(d: dict[str, Any]) -> Row:
 
 def _inheritance(d: dict[str, Any]) -> Row:
     s, i = d["scratch"], d["inherited"]
-    return ("`t2r bench inheritance`", f"{d['parents']} parent/child pairs, {d['full_frames']} frames",
+    ops = ", ".join(sorted({r["operator"] for r in d.get("rows", []) if r.get("operator")})) or "mutated"
+    return ("`t2r bench inheritance`", f"{d['parents']} parent/child pairs ({ops} children), {d['full_frames']} frames",
             f"inherited: {i['reached_parent']}/{d['parents']} reach the parent's validation return (median "
             f"{i['median_frames_to_parent']} frames), mean fitness {_f(i['mean_fitness'])}; ρ(scratch, inherited) "
             f"{_f(d.get('rho_scratch_vs_inherited'))}",
