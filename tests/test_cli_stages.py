@@ -147,8 +147,12 @@ def test_bench_learn_plumbing(peer_frog_urdf):
                             "--set", "sim.gait_prior.rounds=1", "--set", "sim.gait_prior.episode_s=0.4",
                             "--set", "sim.gait_prior.warmup_s=0.1", "--set", "sim.gait_prior.validate_s=0.4", "--json"))
     assert summary["preset"] == ["quick"]
-    # the quick preset trains on a gait prior: its open-loop baseline is reported beside zero/random
-    assert set(summary["baselines"]) == {"zero_action", "random_action", "open_loop"}
+    # the quick preset trains on a gait prior: its open-loop baseline is reported beside zero/random, and
+    # the searched patterns alone beside it when the calibration made the prior steer
+    steers = bool(summary["gait_prior"]["steer_gain"])
+    assert "gain" in summary["gait_prior"]["meta"]["steering"]
+    assert set(summary["baselines"]) == {"zero_action", "random_action", "open_loop"} | (
+        {"open_loop_unsteered"} if steers else set())
     assert set(summary["gait_prior"]["speeds"]) == {"x+", "x-", "y+", "y-", "yaw+", "yaw-"}
     assert summary["throughput"]["env_only_frames_per_s"] > 0 and 0 < summary["throughput"]["ratio"]
     assert summary["curve"] and "distance_m" in summary["trained"]
