@@ -61,6 +61,9 @@ SetOpt = Annotated[Optional[list[str]], typer.Option("--set", "-s", help="dotted
 ShowOpt = Annotated[bool, typer.Option("--show-config", help="print the fully resolved config and exit")]
 JsonOpt = Annotated[bool, typer.Option("--json", help="print the summary as one JSON object on the last line")]
 DebugOpt = Annotated[bool, typer.Option("--debug", help="show tracebacks on errors")]
+BankOpt = Annotated[Optional[list[Path]], typer.Option("--bank", "-b", help="part bank: a `t2r robot` output folder or its partbank/ (repeatable)")]
+EvaluatorOpt = Annotated[str, typer.Option("--evaluator", help="ppo (train each robot) | synthetic (a cheap stand-in, for tests)")]
+CacheOpt = Annotated[Optional[Path], typer.Option("--cache", help="evaluation archive (default: <first bank>/evaluations)")]
 
 
 @dataclass
@@ -195,7 +198,7 @@ def run(
     executor: Annotated[Optional[str], typer.Option("--executor", help="where evaluations run: local (process pool) | dask | ray")] = None,
     address: Annotated[Optional[str], typer.Option("--address", help="existing cluster: tcp://HOST:8786 (dask), ray://HOST:10001 (ray)")] = None,
     tracking_uri: Annotated[Optional[str], typer.Option("--tracking-uri", help="MLflow store (default sqlite:///WORKDIR/mlflow.db)")] = None,
-    evaluator: Annotated[str, typer.Option("--evaluator", help="ppo (train each robot) | synthetic (a cheap stand-in, for tests)")] = "ppo",
+    evaluator: EvaluatorOpt = "ppo",
     provider: Annotated[Optional[str], typer.Option(help="mesh provider (default procedural)")] = None,
     seed: Annotated[Optional[int], typer.Option(help="base seed of the mesh candidates")] = None,
     preset: PresetOpt = None, config: ConfigOpt = None, set: SetOpt = None,
@@ -564,6 +567,7 @@ def _bench_suite(task: str, frames: int, common: Common) -> dict[str, Any]:
     cfg = load_config(["dmc"], common.config, list(common.set or []))
     with tempfile.TemporaryDirectory(prefix="t2r-suite-") as out:
         s = runner.train_dmc(task, frames, cfg, Path(out) / "dmc", progress=train_progress(common))
+    s["out"] = s["policy"] = None  # the benchmark keeps the figures, not the temporary run
     ref = s.get("reference")
     info(common, f"  {task}: return {_fmt(s['eval'].get('mean_return'))} after {s['control_steps']} control steps, "
                  f"{s['frames_per_s']:.0f} frames/s end to end"
@@ -638,11 +642,11 @@ PREFERENCES = ("general", "velocity", "energy")
 
 @app.command()
 def evolve(
-    bank: Annotated[Optional[list[Path]], typer.Option("--bank", "-b", help="part bank: a `t2r robot` output folder or its partbank/ (repeatable)")] = None,
+    bank: BankOpt = None,
     out: Annotated[Path, typer.Option("--out", "-o", help="output folder (a run there is resumed)")] = Path("runs/evolve"),
     preference: Annotated[Optional[str], typer.Option("--preference", help="general | velocity | energy (a preference preset)")] = None,
     cache: Annotated[Optional[Path], typer.Option("--cache", help="evaluation archive shared by runs (default: <first bank>/evaluations)")] = None,
-    evaluator: Annotated[str, typer.Option("--evaluator", help="ppo (train each robot) | synthetic (a cheap stand-in, for tests)")] = "ppo",
+    evaluator: EvaluatorOpt = "ppo",
     generations: Annotated[Optional[int], typer.Option("--generations", help="breeding generations (default evolution.generations)")] = None,
     workers: Annotated[Optional[int], typer.Option("--workers", help="evaluation processes (default evolution.workers)")] = None,
     preset: PresetOpt = None, config: ConfigOpt = None, set: SetOpt = None,
@@ -743,13 +747,13 @@ def _fmt(x: float | None) -> str:
 
 @bench_app.command("fidelity")
 def bench_fidelity_cmd(
-    bank: Annotated[Optional[list[Path]], typer.Option("--bank", "-b", help="part bank: a `t2r robot` output folder or its partbank/ (repeatable)")] = None,
+    bank: BankOpt = None,
     robots: Annotated[int, typer.Option("--robots", help="genomes drawn as generation 0 draws them (issue: ≥ 12)")] = 12,
     seeds: Annotated[str, typer.Option("--seeds", help="PPO seeds, comma-separated (issue: ≥ 2)")] = "0,1",
     rung: Annotated[Optional[float], typer.Option("--rung", help="short budget as a fraction of the full one (default evolution.multi_fidelity.rungs[0])")] = None,
     out: Annotated[Path, typer.Option("--out", "-o", help="output folder (fidelity.json, fidelity.png)")] = Path("runs/fidelity"),
-    cache: Annotated[Optional[Path], typer.Option("--cache", help="evaluation archive (default: <first bank>/evaluations)")] = None,
-    evaluator: Annotated[str, typer.Option("--evaluator", help="ppo (train each robot) | synthetic (a cheap stand-in, for tests)")] = "ppo",
+    cache: CacheOpt = None,
+    evaluator: EvaluatorOpt = "ppo",
     preset: PresetOpt = None, config: ConfigOpt = None, set: SetOpt = None,
     show_config: ShowOpt = False, json_out: JsonOpt = False, debug: DebugOpt = False,
 ) -> None:
@@ -780,12 +784,12 @@ def bench_fidelity_cmd(
 
 @bench_app.command("inheritance")
 def bench_inheritance_cmd(
-    bank: Annotated[Optional[list[Path]], typer.Option("--bank", "-b", help="part bank: a `t2r robot` output folder or its partbank/ (repeatable)")] = None,
+    bank: BankOpt = None,
     parents: Annotated[int, typer.Option("--parents", help="parents drawn as generation 0 draws them; one mutated child each")] = 6,
     eval_points: Annotated[int, typer.Option("--eval-points", help="validations during each child's training")] = 5,
     out: Annotated[Path, typer.Option("--out", "-o", help="output folder (inheritance.json)")] = Path("runs/inheritance"),
-    cache: Annotated[Optional[Path], typer.Option("--cache", help="evaluation archive (default: <first bank>/evaluations)")] = None,
-    evaluator: Annotated[str, typer.Option("--evaluator", help="ppo (train each robot) | synthetic (a cheap stand-in, for tests)")] = "ppo",
+    cache: CacheOpt = None,
+    evaluator: EvaluatorOpt = "ppo",
     preset: PresetOpt = None, config: ConfigOpt = None, set: SetOpt = None,
     show_config: ShowOpt = False, json_out: JsonOpt = False, debug: DebugOpt = False,
 ) -> None:
@@ -874,7 +878,7 @@ def experiment_text_vs_primitive(
     bank: Annotated[Optional[list[Path]], typer.Option("--bank", "-b", help="text robots' part bank: a `t2r robot` output folder or its partbank/ (repeatable)")] = None,
     n: Annotated[int, typer.Option("--n", help="robots of each kind (paper: 150)")] = 8,
     out: Annotated[Path, typer.Option("--out", "-o", help="output folder")] = Path("runs/text-vs-primitive"),
-    evaluator: Annotated[str, typer.Option("--evaluator", help="ppo (train each robot) | synthetic (a cheap stand-in, for tests)")] = "ppo",
+    evaluator: EvaluatorOpt = "ppo",
     seed: Annotated[Optional[int], typer.Option("--seed", help="draws of text variants and primitive designs (default evolution.seed)")] = None,
     target_mass: Annotated[Optional[float], typer.Option("--target-mass", help="primitive robots' mass, kg (default: mean of the banks' designs)")] = None,
     preference: Annotated[Optional[str], typer.Option("--preference", help="general | velocity | energy (the fitness)")] = None,
@@ -915,7 +919,7 @@ def experiment_diverse_vs_single(
     bank: Annotated[Optional[list[Path]], typer.Option("--bank", "-b", help="the diverse pool's part banks (repeatable)")] = None,
     single: Annotated[Optional[Path], typer.Option("--single", help="the single design's (species') part bank")] = None,
     out: Annotated[Path, typer.Option("--out", "-o", help="output folder (OUT/diverse and OUT/single are evolve runs)")] = Path("runs/diverse-vs-single"),
-    evaluator: Annotated[str, typer.Option("--evaluator", help="ppo (train each robot) | synthetic (a cheap stand-in, for tests)")] = "ppo",
+    evaluator: EvaluatorOpt = "ppo",
     seed: Annotated[Optional[int], typer.Option("--seed", help="the outer loop's seed, the same for both runs (default evolution.seed)")] = None,
     generations: Annotated[Optional[int], typer.Option("--generations", help="breeding generations (default evolution.generations)")] = None,
     preference: Annotated[Optional[str], typer.Option("--preference", help="general | velocity | energy (the fitness)")] = None,

@@ -241,13 +241,14 @@ def train_dmc(name: str, frames: int, cfg: Config, out_dir: str | Path, frame_sk
     keep = cfg.ppo.keep_best if cfg.ppo.keep_best == "mean_return" else None
     ppo = cfg.ppo.model_copy(update={"total_frames": int(frames), "keep_best": keep})
     cfg = cfg.model_copy(update={"ppo": ppo})
-    make_dmc_env(domain, task, frame_skip=skip).close()  # fail fast on a bad name
-    eval_env = make_dmc_env(domain, task, frame_skip=skip, seed=10_000, n_envs=2)
+    eval_env = make_dmc_env(domain, task, frame_skip=skip, seed=10_000, n_envs=2)  # fails fast on a bad name
+    curve: list[dict[str, Any]] = []
 
-    def eval_fn(actor, _frames):
+    def eval_fn(actor, frames):
         eval_env.set_seed(10_000)  # the same two episodes at every evaluation
         rets = episode_returns(eval_env, actor)
-        return {"mean_return": sum(rets) / len(rets)}
+        curve.append({"frames": int(frames), "control_steps": int(frames) * skip, "return": sum(rets) / len(rets)})
+        return {"mean_return": curve[-1]["return"]}
 
     d = cfg.dmc
     try:
@@ -261,9 +262,7 @@ def train_dmc(name: str, frames: int, cfg: Config, out_dir: str | Path, frame_sk
         eval_env.close()
     summary["control_steps"] = summary["frames"] * skip
     summary["control_steps_per_s"] = round(summary["frames_per_s"] * skip, 1)
-    metrics = json.loads((Path(out_dir) / "metrics.json").read_text())
-    summary["eval_curve"] = [{"frames": e["frames"], "control_steps": e["frames"] * skip,
-                              "return": e.get("mean_return")} for e in metrics.get("evals", [])]
+    summary["eval_curve"] = curve
     if name in CLEANRL_DMC:
         summary["reference"] = CLEANRL_DMC[name]
     return summary
