@@ -610,10 +610,11 @@ def bench_learn_cmd(
         if "open_loop" in base:
             info(common, f"  open-loop gait alone: {base['open_loop']['distance_m']:.2f} m (lateral "
                          f"{base['open_loop']['lateral_m']:.2f}); gait search {learn['gait_prior']['wall_s']:.0f} s")
-        if "open_loop_unsteered" in base:
-            un = base["open_loop_unsteered"]
-            info(common, f"  (the open loop above steers; without steering {un['distance_m']:.2f} m, lateral "
-                         f"{un['lateral_m']:.2f})")
+        if "open_loop_search" in base:
+            un = base["open_loop_search"]
+            info(common, f"  (the open loop above steers or plays a gait library; the searched patterns alone "
+                         f"{un['distance_m']:.2f} m, lateral {un['lateral_m']:.2f}, reachable "
+                         f"{un.get('reachable_vel_error_mps', float('nan')):.3f})")
         if "reachable_vel_error_mps" in tr:
             ol = base.get("open_loop", {}).get("reachable_vel_error_mps")
             info(common, f"  reachable grid: vel error {tr['reachable_vel_error_mps']:.3f} m/s"

@@ -447,6 +447,9 @@ class GaitPriorConfig(Section):
     steer: bool = Field(True, description="calibrate a left/right stride differential that turns the walking gait "
                                           "by the yaw command (t2r.sim.steering)")
     steer_max: float = Field(0.4, ge=0, lt=1, description="largest stride differential u (amplitudes × 1 ± u)")
+    library: bool = Field(False, description="measure a library of open-loop gaits made from the searched patterns "
+                          "(amplitudes, stride differentials, walking + sideways/turning pairs) and play, per command, "
+                          "the one measured nearest to it (t2r.sim.gait_library); needs use: clone")
     restart_below_score: float = Field(0.0, ge=0, description="when the restart_on pattern's validation score (m/s: its "
                                        "speed less the drift price) is below this, search again with restart_episode_s "
                                        "episodes and keep, per direction, the better validated pattern of the two "
@@ -525,6 +528,9 @@ class SimConfig(Section):
     def _prior_needs_clock(self) -> SimConfig:
         if self.gait_prior.enabled and self.gait_clock_hz <= 0:
             raise ValueError("sim.gait_prior.enabled needs sim.gait_clock_hz > 0 (the prior's frequency)")
+        if self.gait_prior.enabled and self.gait_prior.library and self.gait_prior.use != "clone":
+            raise ValueError("sim.gait_prior.library needs sim.gait_prior.use=clone (the network learns the library's "
+                             "command map; a residual would observe blend weights that the library does not use)")
         return self
 
 
@@ -540,10 +546,11 @@ class EvaluationConfig(Section):
 
     command_grid: bool = Field(True, description="the 27-command grid over the training ranges in validation and "
                                "test (off: validation scores the forward test alone)")
-    baselines: list[Literal["zero_action", "random_action", "open_loop", "open_loop_unsteered"]] = Field(
-        default_factory=lambda: ["zero_action", "random_action", "open_loop", "open_loop_unsteered"],
+    baselines: list[Literal["zero_action", "random_action", "open_loop", "open_loop_search"]] = Field(
+        default_factory=lambda: ["zero_action", "random_action", "open_loop", "open_loop_search"],
         description="baselines played on the test episodes (open_loop: the gait prior the network is cloned from, "
-                    "steering included; open_loop_unsteered: the searched patterns alone, when steering is on)")
+                    "steering and library included; open_loop_search: the searched patterns alone, by the dominant "
+                    "blend, when steering or the library is on)")
 
 
 class TerrainConfig(Section):

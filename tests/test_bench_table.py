@@ -22,11 +22,23 @@ def test_rows_from_saved_bench_json(tmp_path):
              "baselines": {"zero_action": {"distance_m": 0.0}, "random_action": {"distance_m": 0.1},
                            "open_loop": {"distance_m": 6.97, "lateral_m": 1.2, "reachable_vel_error_mps": 0.17}}}
     (res / "learn.json").write_text(json.dumps(learn))
+    library = {**learn, "gait_prior": {"blend": "library"},
+               "baselines": {**learn["baselines"], "open_loop_search": {"distance_m": 9.0, "lateral_m": 0.8,
+                                                                        "reachable_vel_error_mps": 0.19}}}
+    (res / "learn_library.json").write_text(json.dumps(library))
+    curriculum = {"robot": "x/frog.urdf", "frames": 1001472, "wall_s": 505.0,
+                  "eval": {"distance_m": 7.31, "falls": 0},
+                  "terrain": {"mean_level": 0.2, "by_type": {"smooth_slope": 1.3, "stairs_up": 0.0}, "eval_level": 3,
+                              "eval": {"smooth_slope": {"distance_m": 3.28, "falls": 3},
+                                       "stairs_up": {"distance_m": 0.37, "falls": 8}}}}
+    (res / "curriculum.json").write_text(json.dumps(curriculum))
     (res / "other.json").write_text(json.dumps({"something": 1}))
     (res / "broken.json").write_text("{")
     out = tmp_path / "BENCHMARKS.md"
     summary = write_benchmarks_md(res, out, "test box")
-    assert summary["rows"] == 2 and sorted(summary["skipped"]) == ["broken.json", "other.json"]
+    assert summary["rows"] == 4 and sorted(summary["skipped"]) == ["broken.json", "other.json"]
     text = out.read_text()
     assert "2 Hz 0.87" in text and "peer frog" in text and "test box" in text
     assert "r seed 2" in text and "6.90 m forward" in text and "open loop 6.97 m" in text
+    assert "library open loop 6.97 m" in text and "searched patterns alone 9.00 m" in text
+    assert "mean level 0.20 at the end (smooth_slope 1.3, stairs_up 0.0)" in text and "stairs_up 0.4 m/8 falls" in text

@@ -145,14 +145,16 @@ def test_bench_learn_plumbing(peer_frog_urdf):
                             "--no-grid", "--set", "sim.n_envs=8", "--set", "ppo.steps_per_env=16",
                             "--set", "sim.episode_s=1", "--set", "sim.gait_prior.population=4",
                             "--set", "sim.gait_prior.rounds=1", "--set", "sim.gait_prior.episode_s=0.4",
-                            "--set", "sim.gait_prior.warmup_s=0.1", "--set", "sim.gait_prior.validate_s=0.4", "--json"))
+                            "--set", "sim.gait_prior.warmup_s=0.1", "--set", "sim.gait_prior.validate_s=0.4",
+                            "--set", "sim.gait_prior.library=true", "--json"))
     assert summary["preset"] == ["quick"]
-    # the quick preset trains on a gait prior: its open-loop baseline is reported beside zero/random, and
-    # the searched patterns alone beside it when the calibration made the prior steer
-    steers = bool(summary["gait_prior"]["steer_gain"])
+    # the quick preset trains on a gait prior: its open-loop baseline (here the measured gait library) is
+    # reported beside zero/random, and the searched patterns alone beside it
     assert "gain" in summary["gait_prior"]["meta"]["steering"]
-    assert set(summary["baselines"]) == {"zero_action", "random_action", "open_loop"} | (
-        {"open_loop_unsteered"} if steers else set())
+    lib = summary["gait_prior"]["meta"]["library"]
+    assert summary["gait_prior"]["blend"] == "library" and lib["entries"] > 0 and lib["candidates"] >= lib["entries"]
+    assert "library" not in summary["gait_prior"]  # the entries stay in gait_prior.json, out of the summary
+    assert set(summary["baselines"]) == {"zero_action", "random_action", "open_loop", "open_loop_search"}
     assert set(summary["gait_prior"]["speeds"]) == {"x+", "x-", "y+", "y-", "yaw+", "yaw-"}
     assert summary["throughput"]["env_only_frames_per_s"] > 0 and 0 < summary["throughput"]["ratio"]
     assert summary["curve"] and "distance_m" in summary["trained"]

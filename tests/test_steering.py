@@ -102,7 +102,7 @@ def test_calibration_on_the_real_frog_reports_what_it_played(peer_frog_urdf):
     assert no_walk.steer_gain == 0.0 and "no x+" in rep2["reason"]
 
 
-def test_unsteered_baseline_and_dagger_rounds(peer_frog_urdf):
+def test_search_baseline_and_dagger_rounds(peer_frog_urdf):
     from t2r.rl.imitation import clone_gait
 
     sim = SimConfig(n_envs=4, gait_clock_hz=1.5, episode_s=0.6, self_collision=False,
@@ -111,11 +111,11 @@ def test_unsteered_baseline_and_dagger_rounds(peer_frog_urdf):
     sides = np.array([1.0, 1.0, -1.0, -1.0, 1.0, 1.0, -1.0, -1.0])
     prior = GaitPrior(1.5, {"x+": x}, full_at=0.5, sides=sides, steer_gain=1.0)
     proto = LocomotionProtocol(peer_frog_urdf, sim, 0, prior, grid=False)
-    assert proto.unsteered_prior.steer_gain == 0.0
+    assert proto.search_prior.steer_gain == 0.0
     assert LocomotionProtocol(peer_frog_urdf, sim, 0, dataclasses.replace(prior, steer_gain=0.0),
-                              grid=False).unsteered_prior is None
+                              grid=False).search_prior is None
     base = proto.baselines()
-    assert set(base) == {"zero_action", "random_action", "open_loop", "open_loop_unsteered"}
+    assert set(base) == {"zero_action", "random_action", "open_loop", "open_loop_search"}
     env = proto.make_env(4)
     meta = network_meta(PPOConfig(hidden=[32, 32]), int(env.observation_spec["observation"].shape[-1]), 8)
     torch.manual_seed(0)

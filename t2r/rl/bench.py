@@ -337,7 +337,8 @@ def bench_learn(
             "throughput_ratio": e2e / env_fps >= 0.5,
         },
         "gait_prior": None if prior is None else {
-            "wall_s": prior_s, "speeds": {d: p.speed for d, p in prior.patterns.items()}, **prior.to_dict()},
+            "wall_s": prior_s, "speeds": {d: p.speed for d, p in prior.patterns.items()},
+            **{k: v for k, v in prior.to_dict().items() if k != "library"}},  # the library is in gait_prior.json
         # what limits grid tracking: the legs' no-slip top speed (servo speed limit × lever arms)
         # against the speeds the gaits reach and the grid's largest command
         "reach": {"kinematic_mps": kinematic, "grid_max_mps": [sim_ranges.lin_vel_x, sim_ranges.lin_vel_y],

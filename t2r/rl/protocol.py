@@ -12,8 +12,9 @@ One place decides:
   0.3 m/s, the command grid and, on test episodes, the reachable grid;
 * **the baselines** — on the same test episodes: ``zero_action``, ``random_action`` and, when a
   gait search ran, ``open_loop`` (the prior the network is cloned from, played with no policy:
-  the searched patterns, steered by the yaw command when steering was calibrated) and
-  ``open_loop_unsteered`` (the searched patterns alone; only when the prior steers);
+  the searched patterns, steered by the yaw command when steering was calibrated, or its library of
+  measured gaits) and ``open_loop_search`` (the searched patterns alone by the dominant blend; only
+  when the prior steers or plays a library);
 * **where the actions come from** — ``action_source``: ``"policy"`` when the network alone
   outputs the joint targets, ``"policy+gait_prior"`` for a residual on the open-loop prior.
 """
@@ -31,9 +32,9 @@ from t2r.errors import InputError
 from t2r.rl.evaluate import TEST_SEED, VALIDATION_SEED, forward_test, locomotion_eval
 
 #: baseline name → actor kind of :class:`ScriptedActor` and which gait prior plays under it (None, the
-#: protocol's ``"prior"``, or its ``"unsteered"`` copy)
+#: protocol's ``"prior"``, or its ``"search"`` copy)
 BASELINES = {"zero_action": ("zero", None), "random_action": ("random", None), "open_loop": ("zero", "prior"),
-             "open_loop_unsteered": ("zero", "unsteered")}
+             "open_loop_search": ("zero", "search")}
 
 
 class ScriptedActor:
@@ -83,13 +84,14 @@ class LocomotionProtocol:
         return "policy" if self.env_prior is None else "policy+gait_prior"
 
     @property
-    def unsteered_prior(self):
-        """The prior without its steering (the searched patterns alone), or None when it does not steer."""
-        if self.prior is None or not self.prior.steer_gain:
+    def search_prior(self):
+        """The searched patterns alone (dominant blend, no steering, no library), or None when the prior is
+        just that (or absent)."""
+        if self.prior is None or not (self.prior.steer_gain or self.prior.blend == "library"):
             return None
         import dataclasses
 
-        return dataclasses.replace(self.prior, steer_gain=0.0)
+        return dataclasses.replace(self.prior, steer_gain=0.0, blend="dominant", library=())
 
     def make_env(self, n: int, episodes_seed: int = 0, *, with_prior=None):
         """A batched env of ``n`` envs seeded ``seed + episodes_seed``; ``with_prior`` overrides the protocol's
@@ -199,7 +201,7 @@ class LocomotionProtocol:
         spec = probe.action_spec
         probe.close()
         out: dict[str, dict[str, Any]] = {}
-        priors = {None: False, "prior": self.prior, "unsteered": self.unsteered_prior}
+        priors = {None: False, "prior": self.prior, "search": self.search_prior}
         for name, (kind, which) in BASELINES.items():
             with_prior = priors[which]
             if name not in self.evaluation.baselines or with_prior is None:

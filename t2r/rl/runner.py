@@ -108,7 +108,7 @@ def train_robot(
     if prior is not None:
         extra["gait_prior"] = {"wall_s": round(time.perf_counter() - t0, 2), "use": sim.gait_prior.use,
                                "speeds": {k: round(p.speed, 4) for k, p in prior.patterns.items()},
-                               "steering": prior.meta.get("steering")}
+                               "steering": prior.meta.get("steering"), "library": prior.meta.get("library")}
         files["gait_prior.json"] = prior.save
     if previous is not None:
         extra["resumed_from"] = {"checkpoint": str(previous["checkpoint"]), "frames": previous["frames"]}
@@ -176,7 +176,8 @@ def inherit_weights(policy: str | Path) -> Callable:
 
 def gait_prior_for(urdf: str | Path, sim, progress: Callable | None = None):
     """The gait prior of ``sim.gait_prior`` for ``urdf`` (searched now, then its steering calibrated when
-    ``sim.gait_prior.steer``; the calibration report is ``meta["steering"]``), or None when disabled."""
+    ``sim.gait_prior.steer`` and its library measured when ``sim.gait_prior.library``; the reports are
+    ``meta["steering"]`` and ``meta["library"]``), or None when disabled."""
     if not sim.gait_prior.enabled:
         return None
     from t2r.sim.gait_search import search_gait_prior
@@ -196,6 +197,16 @@ def gait_prior_for(urdf: str | Path, sim, progress: Callable | None = None):
         if progress is not None:
             progress("steering: " + (f"gain {rep['gain']:.2f} per rad/s (yaw rate {rep['yaw_rate']})"
                                      if rep["gain"] else f"off ({rep['reason']})"))
+    if sim.gait_prior.library:
+        import dataclasses
+
+        from t2r.sim.gait_library import measure_library
+
+        prior, rep = measure_library(urdf, sim, prior)
+        prior = dataclasses.replace(prior, meta={**prior.meta, "library": rep})
+        if progress is not None:
+            progress(f"gait library: {rep['entries']} of {rep['candidates']} candidate gaits kept (the others fell), "
+                     f"{rep['wall_s']:.0f} s" if rep["entries"] else f"gait library: none ({rep['reason']})")
     return prior
 
 

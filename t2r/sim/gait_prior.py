@@ -17,6 +17,10 @@ and PPO learns the residual: balance, speed tracking, the rest of the turning. T
 trajectory-generator idea of PMTG (Iscen et al. 2018) and of Lee et al. 2020 — the policy
 starts from a gait the servo can play instead of exploring one out of 50 Hz white noise,
 which the soft servo filters away. Patterns come from :mod:`t2r.sim.gait_search`.
+
+With ``blend: library`` the prior instead holds a library of measured gaits (:class:`GaitEntry`,
+made by :mod:`t2r.sim.gait_library` from the patterns) and each command plays the one whose
+measured velocity is expected to be nearest to it.
 """
 
 from __future__ import annotations
@@ -65,6 +69,37 @@ class GaitPattern:
                    float(d["speed"]))
 
 
+def phasor_sum(patterns: list[GaitPattern], weights: list[float], factors: np.ndarray | None = None) -> GaitPattern:
+    """The one pattern equal to Σ_k w_k · pattern_k (same clock: sines of one frequency add to one sine per
+    joint), each pattern's oscillation scaled per joint by ``factors`` (nu,) when given; its speed is 0."""
+    z = np.zeros(patterns[0].amp.size, dtype=complex)
+    bias = np.zeros(patterns[0].amp.size)
+    for pat, w in zip(patterns, weights):
+        amp = pat.amp * (1.0 if factors is None else factors)
+        z += w * amp * np.exp(2j * np.pi * pat.phase)
+        bias += w * pat.bias
+    return GaitPattern(np.abs(z), np.angle(z) / (2.0 * np.pi), bias, 0.0)
+
+
+@dataclass(frozen=True)
+class GaitEntry:
+    """One open-loop gait of a prior's library and the mean velocity it was measured to reach."""
+
+    pattern: GaitPattern
+    velocity: np.ndarray  # (3,) vx, vy m/s in the heading frame, yaw rate rad/s
+    label: str = ""  # how it was made, e.g. "x+ 0.5" or "x+ 1 + yaw- 0.5 u+0.4"
+    spread: float = 0.0  # rms distance (m/s, yaw × lever) of one measured episode's velocity from ``velocity``
+
+    def to_dict(self) -> dict:
+        return {**self.pattern.to_dict(), "velocity": np.asarray(self.velocity, float).tolist(), "label": self.label,
+                "spread": float(self.spread)}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> GaitEntry:
+        return cls(GaitPattern.from_dict(d), np.asarray(d["velocity"], float), str(d.get("label", "")),
+                   float(d.get("spread", 0.0)))
+
+
 @dataclass(frozen=True)
 class GaitPrior:
     """Patterns per direction at one clock frequency, blended by the command (see module doc)."""
@@ -73,20 +108,26 @@ class GaitPrior:
     patterns: dict[str, GaitPattern]
     min_speed: float = 0.02  # patterns slower than this are too weak to use and get weight 0
     full_at: float = 1.0  # a pattern plays at full amplitude from this fraction of its speed up
-    blend: str = "sum"  # "sum" (module doc) or "dominant": only the largest weight plays
+    blend: str = "sum"  # "sum" (module doc), "dominant" (only the largest weight plays) or "library" (below)
     meta: dict = field(default_factory=dict)
     #: steering (:mod:`t2r.sim.steering`): joint sides (+1 left, −1 right, 0 on the midplane) and the
     #: stride differential per rad/s of yaw command (0 = no steering), capped at ± ``steer_max``
     sides: np.ndarray | None = None
     steer_gain: float = 0.0
     steer_max: float = 0.5
+    #: ``blend: library``: measured gaits (:mod:`t2r.sim.gait_library`); each command plays the entry of least
+    #: expected error (:meth:`library_index`; yaw weighed by ``lever_m``) or stands
+    library: tuple[GaitEntry, ...] = ()
+    lever_m: float = 0.25
 
     def __post_init__(self) -> None:
         unknown = set(self.patterns) - set(DIRECTIONS)
         if unknown:
             raise InputError(f"gait prior: unknown direction(s) {sorted(unknown)}; use {list(DIRECTIONS)}")
-        if self.blend not in ("sum", "dominant"):
-            raise InputError(f"gait prior: blend {self.blend!r}; use 'sum' or 'dominant'")
+        if self.blend not in ("sum", "dominant", "library"):
+            raise InputError(f"gait prior: blend {self.blend!r}; use 'sum', 'dominant' or 'library'")
+        if self.blend == "library" and not self.library:
+            raise InputError("gait prior: blend 'library' without a measured library (t2r.sim.gait_library)")
         sizes = {p.amp.size for p in self.patterns.values()}
         if len(sizes) > 1:
             raise InputError(f"gait prior: patterns disagree on the joint count {sorted(sizes)}")
@@ -139,8 +180,30 @@ class GaitPrior:
         u = np.clip(self.steer_gain * yaw, -self.steer_max, self.steer_max)
         return 1.0 + u[:, None] * np.asarray(self.sides, dtype=np.float64)[None, :]
 
+    def _library_errors(self, commands: np.ndarray) -> np.ndarray:
+        """Expected error (N, E + 1) of each library entry and, last, of standing still, for commands (N, 3):
+        √(‖mean velocity − command‖² + spread²), velocities as (vx, vy, lever·yaw)."""
+        cmd = np.asarray(commands, dtype=np.float64)[:, :3]
+        scale = np.array([1.0, 1.0, self.lever_m])
+        vel = np.stack([e.velocity for e in self.library] + [np.zeros(3)]) * scale
+        spread = np.array([e.spread for e in self.library] + [0.0])
+        return np.sqrt(np.sum((cmd[:, None, :] * scale - vel[None, :, :]) ** 2, axis=2) + spread[None, :] ** 2)
+
+    def library_index(self, commands: np.ndarray) -> np.ndarray:
+        """Index (N,) of the library entry of least expected error for each command (N, 3), or −1 where
+        standing still is better — an entry whose episodes disagree is trusted less than its mean says."""
+        best = np.argmin(self._library_errors(commands), axis=1)
+        return np.where(best == len(self.library), -1, best)
+
     def offsets(self, phase: np.ndarray, commands: np.ndarray) -> np.ndarray:
         """Prior joint offsets (N, nu) for clock phases (N,) in cycles and commands (N, 3), steered when set."""
+        if self.blend == "library":  # the chosen entry's pattern; index −1 is the stand (all zeros)
+            idx = self.library_index(commands)
+            none = np.zeros(self.n_joints)
+            amp = np.stack([e.pattern.amp for e in self.library] + [none])[idx]
+            ph = np.stack([e.pattern.phase for e in self.library] + [none])[idx]
+            bias = np.stack([e.pattern.bias for e in self.library] + [none])[idx]
+            return bias + amp * np.sin(2.0 * np.pi * (np.asarray(phase, np.float64)[:, None] + ph))
         w = self.weights(commands)
         factors = self.steering(commands)
         out = np.zeros((w.shape[0], self.n_joints))
@@ -159,7 +222,8 @@ class GaitPrior:
                 "blend": self.blend,
                 "patterns": {k: p.to_dict() for k, p in self.patterns.items()}, "meta": self.meta,
                 "sides": None if self.sides is None else np.asarray(self.sides, float).tolist(),
-                "steer_gain": float(self.steer_gain), "steer_max": float(self.steer_max)}
+                "steer_gain": float(self.steer_gain), "steer_max": float(self.steer_max),
+                "library": [e.to_dict() for e in self.library], "lever_m": float(self.lever_m)}
 
     @classmethod
     def from_dict(cls, d: dict, source: str = "gait prior") -> GaitPrior:
@@ -169,7 +233,8 @@ class GaitPrior:
             return cls(float(d["freq_hz"]), {k: GaitPattern.from_dict(v) for k, v in d["patterns"].items()},
                        float(d.get("min_speed", 0.02)), float(d.get("full_at", 1.0)), str(d.get("blend", "sum")),
                        dict(d.get("meta", {})), None if sides is None else np.asarray(sides, float),
-                       float(d.get("steer_gain", 0.0)), float(d.get("steer_max", 0.5)))
+                       float(d.get("steer_gain", 0.0)), float(d.get("steer_max", 0.5)),
+                       tuple(GaitEntry.from_dict(e) for e in d.get("library", [])), float(d.get("lever_m", 0.25)))
         except (KeyError, TypeError, ValueError) as exc:
             raise InputError(f"{source}: not a gait prior ({exc.__class__.__name__}: {exc})") from None
 

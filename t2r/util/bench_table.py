@@ -45,10 +45,12 @@ def _learn(d: dict[str, Any]) -> Row:
         return (f", {name} {row['distance_m']:.2f} m (lateral {row['lateral_m']:.2f}, reachable "
                 f"{_f(row.get('reachable_vel_error_mps'), 3)})" if row else "")
 
-    steered = "open_loop_unsteered" in b
+    # files before v0.13 call the searched patterns alone "open_loop_unsteered"
+    search = b.get("open_loop_search", b.get("open_loop_unsteered"))
+    kind = "library" if d.get("gait_prior", {}).get("blend") == "library" else "steered"
     base = (f"zero {b['zero_action']['distance_m']:.2f} m, random {b['random_action']['distance_m']:.2f} m"
-            + loop("steered open loop" if steered else "open loop", ol)
-            + loop("unsteered open loop", b.get("open_loop_unsteered")))
+            + loop(f"{kind} open loop" if search else "open loop", ol)
+            + loop("searched patterns alone", search))
     return ("`t2r bench learn`", f"{_subject(d)} seed {seed}", fig, base)
 
 
@@ -104,10 +106,21 @@ def _inheritance(d: dict[str, Any]) -> Row:
             f"mean fitness {_f(s['mean_fitness'])}")
 
 
+def _curriculum(d: dict[str, Any]) -> Row:
+    t, e = d["terrain"], d["eval"]
+    by = ", ".join(f"{k} {v:.1f}" for k, v in t["by_type"].items())
+    per = ", ".join(f"{k} {v['distance_m']:.1f} m/{v['falls']} falls" for k, v in t["eval"].items())
+    return ("`t2r train --terrain curriculum`", f"{_subject(d)}, {d['frames']:,} frames",
+            f"mean level {t['mean_level']:.2f} at the end ({by}); flat forward test {e['distance_m']:.2f} m, "
+            f"falls {e['falls']}; at level {t['eval_level']}: {per}; {d['wall_s']:.0f} s",
+            "goal: mean level ≥ 3 within 2× the quick budget, flat forward ≥ 4.5 m")
+
+
 #: (recogniser, row maker) in the order tried
 KINDS: list[tuple[Callable[[dict], bool], Callable[[dict], Row]]] = [
     (lambda d: "amplitude_ratio_2hz" in d, _servo),
     (lambda d: "trained" in d and "baselines" in d, _learn),
+    (lambda d: "terrain" in d and "eval" in d, _curriculum),
     (lambda d: "dmc" in d and "eval" in d, _train_dmc),
     (lambda d: "cases" in d, _env),
     (lambda d: "speedup" in d, _evolve),
