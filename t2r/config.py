@@ -449,7 +449,7 @@ class GaitPriorConfig(Section):
     steer_max: float = Field(0.4, ge=0, lt=1, description="largest stride differential u (amplitudes × 1 ± u)")
     library: bool = Field(False, description="measure a library of open-loop gaits made from the searched patterns "
                           "(amplitudes, stride differentials, walking + sideways/turning pairs) and play, per command, "
-                          "the one measured nearest to it (t2r.sim.gait_library); needs use: clone")
+                          "the one of least expected error (t2r.sim.gait_library); needs use: clone")
     restart_below_score: float = Field(0.0, ge=0, description="when the restart_on pattern's validation score (m/s: its "
                                        "speed less the drift price) is below this, search again with restart_episode_s "
                                        "episodes and keep, per direction, the better validated pattern of the two "

@@ -180,6 +180,8 @@ def gait_prior_for(urdf: str | Path, sim, progress: Callable | None = None):
     ``meta["steering"]`` and ``meta["library"]``), or None when disabled."""
     if not sim.gait_prior.enabled:
         return None
+    import dataclasses
+
     from t2r.sim.gait_search import search_gait_prior
 
     def report(r):
@@ -188,8 +190,6 @@ def gait_prior_for(urdf: str | Path, sim, progress: Callable | None = None):
 
     prior, _ = search_gait_prior(urdf, sim, progress=report)
     if sim.gait_prior.steer:
-        import dataclasses
-
         from t2r.sim.steering import calibrate_steering
 
         prior, rep = calibrate_steering(urdf, sim, prior)
@@ -198,8 +198,6 @@ def gait_prior_for(urdf: str | Path, sim, progress: Callable | None = None):
             progress("steering: " + (f"gain {rep['gain']:.2f} per rad/s (yaw rate {rep['yaw_rate']})"
                                      if rep["gain"] else f"off ({rep['reason']})"))
     if sim.gait_prior.library:
-        import dataclasses
-
         from t2r.sim.gait_library import measure_library
 
         prior, rep = measure_library(urdf, sim, prior)
