@@ -80,12 +80,14 @@ def measure_library(robot_urdf: str | Path, sim: SimConfig, prior: GaitPrior, *,
     gp = sim.gait_prior
     t0 = time.perf_counter()
     secs = float(gp.validate_s if seconds is None else seconds)
-    probe = BatchedLocomotionEnv(robot_urdf, sim, 1, seed=gp.seed + 11, nthreads=sim.nthreads)
-    try:
-        anchors, _ = env_joint_geometry(probe)
-        sides = joint_sides(anchors, probe.index.size_m)
-    finally:
-        probe.close()
+    sides = prior.sides  # set when the steering calibration ran; else measured on one env here
+    if sides is None:
+        probe = BatchedLocomotionEnv(robot_urdf, sim, 1, seed=gp.seed + 11, nthreads=sim.nthreads)
+        try:
+            anchors, _ = env_joint_geometry(probe)
+            sides = joint_sides(anchors, probe.index.size_m)
+        finally:
+            probe.close()
     cands = library_candidates(prior, sides, steer_max=float(gp.steer_max))
     if not cands:
         return prior, {"entries": 0, "candidates": 0, "reason": "no usable pattern"}

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -180,30 +181,32 @@ class GaitPrior:
         u = np.clip(self.steer_gain * yaw, -self.steer_max, self.steer_max)
         return 1.0 + u[:, None] * np.asarray(self.sides, dtype=np.float64)[None, :]
 
-    def _library_errors(self, commands: np.ndarray) -> np.ndarray:
-        """Expected error (N, E + 1) of each library entry and, last, of standing still, for commands (N, 3):
-        √(‖mean velocity − command‖² + spread²), velocities as (vx, vy, lever·yaw)."""
-        cmd = np.asarray(commands, dtype=np.float64)[:, :3]
-        scale = np.array([1.0, 1.0, self.lever_m])
-        vel = np.stack([e.velocity for e in self.library] + [np.zeros(3)]) * scale
-        spread = np.array([e.spread for e in self.library] + [0.0])
-        return np.sqrt(np.sum((cmd[:, None, :] * scale - vel[None, :, :]) ** 2, axis=2) + spread[None, :] ** 2)
+    @cached_property
+    def _library_table(self) -> dict[str, np.ndarray]:
+        """The library's entries stacked once (the env asks every control step), the stand as the last row:
+        velocities as (vx, vy, lever·yaw), spreads, and the patterns' amp/phase/bias."""
+        rows = [(e.velocity, e.spread, e.pattern) for e in self.library]
+        none = np.zeros(self.n_joints)
+        return {"vel": np.stack([r[0] for r in rows] + [np.zeros(3)]) * np.array([1.0, 1.0, self.lever_m]),
+                "spread": np.array([r[1] for r in rows] + [0.0]),
+                **{k: np.stack([getattr(r[2], k) for r in rows] + [none]) for k in ("amp", "phase", "bias")}}
 
     def library_index(self, commands: np.ndarray) -> np.ndarray:
         """Index (N,) of the library entry of least expected error for each command (N, 3), or −1 where
-        standing still is better — an entry whose episodes disagree is trusted less than its mean says."""
-        best = np.argmin(self._library_errors(commands), axis=1)
+        standing still is better: the error √(‖mean velocity − command‖² + spread²), velocities as
+        (vx, vy, lever·yaw) — an entry whose episodes disagree is trusted less than its mean says."""
+        t = self._library_table
+        cmd = np.asarray(commands, dtype=np.float64)[:, :3] * np.array([1.0, 1.0, self.lever_m])
+        err = np.sum((cmd[:, None, :] - t["vel"][None, :, :]) ** 2, axis=2) + t["spread"][None, :] ** 2
+        best = np.argmin(err, axis=1)
         return np.where(best == len(self.library), -1, best)
 
     def offsets(self, phase: np.ndarray, commands: np.ndarray) -> np.ndarray:
         """Prior joint offsets (N, nu) for clock phases (N,) in cycles and commands (N, 3), steered when set."""
         if self.blend == "library":  # the chosen entry's pattern; index −1 is the stand (all zeros)
-            idx = self.library_index(commands)
-            none = np.zeros(self.n_joints)
-            amp = np.stack([e.pattern.amp for e in self.library] + [none])[idx]
-            ph = np.stack([e.pattern.phase for e in self.library] + [none])[idx]
-            bias = np.stack([e.pattern.bias for e in self.library] + [none])[idx]
-            return bias + amp * np.sin(2.0 * np.pi * (np.asarray(phase, np.float64)[:, None] + ph))
+            t, idx = self._library_table, self.library_index(commands)
+            ph = np.asarray(phase, np.float64)[:, None] + t["phase"][idx]
+            return t["bias"][idx] + t["amp"][idx] * np.sin(2.0 * np.pi * ph)
         w = self.weights(commands)
         factors = self.steering(commands)
         out = np.zeros((w.shape[0], self.n_joints))
