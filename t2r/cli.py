@@ -600,13 +600,14 @@ def bench_learn_cmd(
             return result
         urdf = robot or default_robot_urdf()
         learn = bench_learn(urdf, cfg.sim, cfg.ppo, frames=frames, eval_every=eval_every, grid_eval=grid,
-                            progress=train_progress(common))
+                            progress=train_progress(common), evaluation=cfg.evaluation)
         result["robot"] = str(urdf)
         result.update(learn)
         tr, base = learn["trained"], learn["baselines"]
+        scripted = "".join(f", {name.replace('_', ' ')} {base[name]['distance_m']:.2f} m"
+                           for name in ("zero_action", "random_action") if name in base)
         info(common, f"  forward test: trained {tr['distance_m']:.2f} m (lateral {tr['lateral_m']:.2f}, falls {tr['falls']}; "
-                     f"actions from {learn['action_source']}); zero action {base['zero_action']['distance_m']:.2f} m, "
-                     f"random {base['random_action']['distance_m']:.2f} m")
+                     f"actions from {learn['action_source']}){scripted}")
         if "open_loop" in base:
             info(common, f"  open-loop gait alone: {base['open_loop']['distance_m']:.2f} m (lateral "
                          f"{base['open_loop']['lateral_m']:.2f}); gait search {learn['gait_prior']['wall_s']:.0f} s")

@@ -408,6 +408,8 @@ class GaitPriorConfig(Section):
     )
     clone_steps: int = Field(250, ge=1, description="control steps of every training env recorded as demonstrations")
     clone_epochs: int = Field(30, ge=1, description="regression passes over the demonstrations")
+    clone_batch: int = Field(4096, ge=1, description="regression minibatch (the library preset: 512, 8× the gradient "
+                             "steps; its fit to the lattice teacher 0.11 → 0.05 rad)")
     clone_noise: float = Field(0.05, ge=0, description="joint-target noise (rad) while recording (DART)")
     dagger_rounds: int = Field(2, ge=0, description="DAgger rounds after the first fit: the network drives, the "
                                                     "prior labels the states it visits, refit on all (t2r.rl.imitation)")
@@ -450,6 +452,14 @@ class GaitPriorConfig(Section):
     library: bool = Field(False, description="measure a library of open-loop gaits made from the searched patterns "
                           "(amplitudes, stride differentials, walking + sideways/turning pairs) and play, per command, "
                           "the one of least expected error (t2r.sim.gait_library); needs use: clone")
+    library_lookup: Literal["nearest", "lattice"] = Field(
+        "nearest", description="nearest: each command plays its entry of least expected error (irregular in the "
+        "command); lattice: entries are picked at library_lattice's nodes only and blended trilinearly between them "
+        "(a teacher continuous in the command, which the cloned network can fit)")
+    library_lattice: list[list[float]] = Field(
+        default_factory=lambda: [[-0.3, -0.15, 0.0, 0.15, 0.3], [-0.15, 0.0, 0.15], [-0.5, -0.2, 0.0, 0.2, 0.5]],
+        description="library_lookup lattice: increasing node values of the vx (m/s), vy (m/s) and yaw-rate (rad/s) "
+        "axes (the reachable grid's, and yaw ±0.2 for the small turns that hold a heading)")
     restart_below_score: float = Field(0.0, ge=0, description="when the restart_on pattern's validation score (m/s: its "
                                        "speed less the drift price) is below this, search again with restart_episode_s "
                                        "episodes and keep, per direction, the better validated pattern of the two "
@@ -457,6 +467,13 @@ class GaitPriorConfig(Section):
     restart_on: Literal["x+", "x-", "y+", "y-"] = "x+"
     restart_episode_s: float = Field(5.0, gt=0, description="candidate episode length of the restart, s")
     seed: int = 0
+
+    @model_validator(mode="after")
+    def _lattice_axes(self) -> GaitPriorConfig:
+        ax = self.library_lattice
+        if len(ax) != 3 or any(len(a) < 2 or any(b <= a_ for a_, b in zip(a, a[1:])) for a in ax):
+            raise ValueError("library_lattice: give three axes (vx, vy, yaw rate), each of ≥ 2 increasing values")
+        return self
 
 
 class SimConfig(Section):
@@ -492,6 +509,9 @@ class SimConfig(Section):
     cmd_heading_max: float = Field(3.141592653589793, gt=0, le=3.141592653589793, description="rad, with cmd_heading_relative")
     cmd_forward_fraction: float = Field(0.0, ge=0, le=1, description="share of command draws that are straight ahead "
                                         "(vx ≥ 0, vy 0, heading kept), like the forward test")
+    cmd_yaw_rate_fraction: float = Field(0.0, ge=0, le=1, description="share of the other draws that hold their yaw "
+                                         "rate (no heading target), like the command grid's episodes: heading mode "
+                                         "alone rarely asks for the grid's ±0.5 rad/s")
     heading_stiffness: float = Field(0.5, ge=0, description="yaw cmd = clip(k·wrap(heading*−heading), ±max)")
     resampling_s: float = Field(10.0, gt=0, description="command resampling period, s")
     # observation scales
@@ -546,6 +566,9 @@ class EvaluationConfig(Section):
 
     command_grid: bool = Field(True, description="the 27-command grid over the training ranges in validation and "
                                "test (off: validation scores the forward test alone)")
+    validation_grid: Literal["training_ranges", "reachable"] = Field(
+        "training_ranges", description="the grid validation plays to choose the kept policy: the 27 commands over the "
+        "training ranges, or the 45 of the reachable grid the test reports (t2r.rl.evaluate.reachable_grid)")
     baselines: list[Literal["zero_action", "random_action", "open_loop", "open_loop_search"]] = Field(
         default_factory=lambda: ["zero_action", "random_action", "open_loop", "open_loop_search"],
         description="baselines played on the test episodes (open_loop: the gait prior the network is cloned from, "

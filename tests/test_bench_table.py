@@ -26,6 +26,8 @@ def test_rows_from_saved_bench_json(tmp_path):
                "baselines": {**learn["baselines"], "open_loop_search": {"distance_m": 9.0, "lateral_m": 0.8,
                                                                         "reachable_vel_error_mps": 0.19}}}
     (res / "learn_library.json").write_text(json.dumps(library))
+    lattice = {**library, "gait_prior": {"blend": "library", "lattice": [[-0.3, 0.3], [-0.1, 0.1], [-0.5, 0.5]]}}
+    (res / "learn_lattice.json").write_text(json.dumps(lattice))
     curriculum = {"robot": "x/frog.urdf", "frames": 1001472, "wall_s": 505.0,
                   "eval": {"distance_m": 7.31, "falls": 0},
                   "terrain": {"mean_level": 0.2, "by_type": {"smooth_slope": 1.3, "stairs_up": 0.0}, "eval_level": 3,
@@ -36,9 +38,10 @@ def test_rows_from_saved_bench_json(tmp_path):
     (res / "broken.json").write_text("{")
     out = tmp_path / "BENCHMARKS.md"
     summary = write_benchmarks_md(res, out, "test box")
-    assert summary["rows"] == 4 and sorted(summary["skipped"]) == ["broken.json", "other.json"]
+    assert summary["rows"] == 5 and sorted(summary["skipped"]) == ["broken.json", "other.json"]
     text = out.read_text()
     assert "2 Hz 0.87" in text and "peer frog" in text and "test box" in text
     assert "r seed 2" in text and "6.90 m forward" in text and "open loop 6.97 m" in text
+    assert "library lattice open loop 6.97 m" in text
     assert "library open loop 6.97 m" in text and "searched patterns alone 9.00 m" in text
     assert "mean level 0.20 at the end (smooth_slope 1.3, stairs_up 0.0)" in text and "stairs_up 0.4 m/8 falls" in text

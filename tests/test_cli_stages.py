@@ -146,15 +146,19 @@ def test_bench_learn_plumbing(peer_frog_urdf):
                             "--set", "sim.episode_s=1", "--set", "sim.gait_prior.population=4",
                             "--set", "sim.gait_prior.rounds=1", "--set", "sim.gait_prior.episode_s=0.4",
                             "--set", "sim.gait_prior.warmup_s=0.1", "--set", "sim.gait_prior.validate_s=0.4",
-                            "--set", "sim.gait_prior.library=true", "--json"))
-    assert summary["preset"] == ["quick"]
-    # the quick preset trains on a gait prior: its open-loop baseline (here the measured gait library) is
-    # reported beside zero/random, and the searched patterns alone beside it
+                            "--preset", "quick", "--preset", "library",
+                            "--set", "evaluation.baselines=[zero_action, open_loop, open_loop_search]", "--json"))
+    assert summary["preset"] == ["quick", "library"]
+    # the quick preset trains on a gait prior: its open-loop baseline (here the measured gait library on its
+    # lattice) is reported beside zero, and the searched patterns alone beside it
     assert "gain" in summary["gait_prior"]["meta"]["steering"]
     lib = summary["gait_prior"]["meta"]["library"]
     assert summary["gait_prior"]["blend"] == "library" and lib["entries"] > 0 and lib["candidates"] >= lib["entries"]
     assert "library" not in summary["gait_prior"]  # the entries stay in gait_prior.json, out of the summary
-    assert set(summary["baselines"]) == {"zero_action", "random_action", "open_loop", "open_loop_search"}
+    assert len(summary["gait_prior"]["lattice"]) == 3 and summary["sim"]["cmd_yaw_rate_fraction"] == 0.5
+    # the evaluation section is the one t2r train uses: its baselines and validation grid
+    assert summary["evaluation"]["validation_grid"] == "reachable"
+    assert set(summary["baselines"]) == {"zero_action", "open_loop", "open_loop_search"}
     assert set(summary["gait_prior"]["speeds"]) == {"x+", "x-", "y+", "y-", "yaw+", "yaw-"}
     assert summary["throughput"]["env_only_frames_per_s"] > 0 and 0 < summary["throughput"]["ratio"]
     assert summary["curve"] and "distance_m" in summary["trained"]

@@ -90,7 +90,8 @@ def test_library_needs_the_clone():
 
 def test_measured_library_on_the_peer_frog(peer_frog_urdf):
     sim = SimConfig(gait_clock_hz=1.5, episode_s=1.0, self_collision=False,
-                    gait_prior={"enabled": True, "use": "clone", "library": True, "validate_s": 0.6, "warmup_s": 0.2})
+                    gait_prior={"enabled": True, "use": "clone", "library": True, "validate_s": 0.6, "warmup_s": 0.2,
+                                "library_lookup": "lattice"})
     walk = GaitPattern(np.full(8, 0.25), np.linspace(0, 0.5, 8), np.zeros(8), speed=0.2)
     turn = GaitPattern(np.full(8, 0.2), np.zeros(8), np.zeros(8), speed=0.5)
     prior = GaitPrior(1.5, {"x+": walk, "yaw+": turn})
@@ -100,7 +101,56 @@ def test_measured_library_on_the_peer_frog(peer_frog_urdf):
     vel = np.stack([e.velocity for e in lib.library])
     assert np.isfinite(vel).all() and np.abs(vel[:, :2]).max() < 1.0
     assert all(e.spread >= 0 for e in lib.library)
+    assert lib.lattice == tuple(tuple(a) for a in sim.gait_prior.library_lattice)  # library_lookup: lattice
+    assert np.isfinite(lib.offsets(np.zeros(3), np.array([[0.1, 0.0, 0.1], [0.0, 0.0, 0.0], [-0.2, 0.1, -0.3]]))).all()
     # the baseline of the searched patterns alone is the dominant blend without the library
     proto = LocomotionProtocol(peer_frog_urdf, sim, 0, lib, grid=False)
     assert proto.search_prior.blend == "dominant" and proto.search_prior.library == ()
     assert LocomotionProtocol(peer_frog_urdf, sim, 0, prior, grid=False).search_prior is None
+
+
+def test_lattice_plays_the_nodes_entries_and_blends_them_continuously(tmp_path):
+    axes = ((-0.3, 0.0, 0.3), (-0.15, 0.15), (0.0, 0.8))
+    prior = _library_prior(lattice=axes)
+    nearest = _library_prior()
+    phase = np.linspace(0.0, 1.0, 7)
+    # at a node the lattice plays what the nearest lookup picks for that node
+    for node in ([0.3, -0.15, 0.0], [0.0, 0.15, 0.8], [-0.3, -0.15, 0.0]):
+        cmd = np.tile(node, (phase.size, 1))
+        np.testing.assert_allclose(prior.offsets(phase, cmd), nearest.offsets(phase, cmd), atol=1e-12)
+    # half-way between two nodes along vx: the phasor mean of the two nodes' gaits (one sine again)
+    a, b = np.array([0.0, -0.15, 0.0]), np.array([0.3, -0.15, 0.0])
+    mid = np.tile((a + b) / 2, (phase.size, 1))
+    two = [nearest.library_index(c[None])[0] for c in (a, b)]
+    pats = [prior.library[i].pattern if i >= 0 else None for i in two]
+    expect = 0.5 * (pats[1].offsets(phase)) + (0.0 if pats[0] is None else 0.5 * pats[0].offsets(phase))
+    np.testing.assert_allclose(prior.offsets(phase, mid), expect, atol=1e-12)
+    # continuous in the command (the nearest lookup jumps), clamped outside the lattice
+    sweep = np.column_stack([np.linspace(-0.3, 0.3, 601), np.full(601, 0.05), np.full(601, 0.2)])
+    ph = np.full(601, 0.37)
+    assert np.abs(np.diff(prior.offsets(ph, sweep), axis=0)).max() < 0.01
+    assert np.abs(np.diff(nearest.offsets(ph, sweep), axis=0)).max() > 0.05
+    far = np.array([[0.9, 0.5, 3.0]])
+    np.testing.assert_allclose(prior.offsets(ph[:1], far), prior.offsets(ph[:1], np.array([[0.3, 0.15, 0.8]])))
+    back = GaitPrior.load(prior.save(tmp_path / "gait_prior.json"))
+    assert back.lattice == axes
+    np.testing.assert_allclose(back.offsets(ph, sweep), prior.offsets(ph, sweep))
+
+
+def test_lattice_axes_are_checked():
+    with pytest.raises(InputError, match="increasing"):
+        _library_prior(lattice=((0.0, 0.3), (0.1, 0.1), (0.0, 1.0)))
+    with pytest.raises(InputError, match="three axes"):
+        _library_prior(lattice=((0.0, 0.3), (0.0, 1.0)))
+    with pytest.raises(ValueError, match="library_lattice"):
+        SimConfig(gait_clock_hz=1.5, gait_prior={"library_lattice": [[0.0, 0.3], [0.0], [0.0, 1.0]]})
+
+
+def test_library_preset_sets_the_lattice_teacher_on_a_budget_preset():
+    from t2r.config import load_config
+
+    cfg = load_config(["quick", "library"])
+    gp = cfg.sim.gait_prior
+    assert gp.enabled and gp.use == "clone" and gp.library and gp.library_lookup == "lattice"
+    assert gp.clone_batch == 512 and cfg.sim.cmd_yaw_rate_fraction == 0.5
+    assert load_config(["quick"]).sim.gait_prior.library is False  # the default path keeps the searched patterns

@@ -314,3 +314,18 @@ def test_bench_policy_file_carries_the_prior(peer_frog_urdf, tmp_path):
     meta = load_policy(tmp_path / "policy.pt")["meta"]
     assert meta["observe_weights"] is True and set(meta["gait_prior"]["patterns"]) == set(r["gait_prior"]["speeds"])
     assert meta["obs_dim"] == 36 + 2 + 6
+
+
+def test_open_loop_measurements_ignore_the_training_command_mix(monkeypatch):
+    """The search, steering and library play open loop: the yaw-rate share of the training commands must not
+    shift their envs' random streams (the same robot and seed find the same patterns under the library preset)."""
+    import t2r.sim.gait_search as gs
+    from t2r.rl.runner import gait_prior_for
+
+    seen = []
+    prior = GaitPrior(1.5, {"x+": GaitPattern(np.full(2, 0.2), np.zeros(2), np.zeros(2), 0.3)})
+    monkeypatch.setattr(gs, "search_gait_prior", lambda urdf, sim, progress=None: (seen.append(sim) or prior, []))
+    sim = load_config(["quick"], None, ["sim.cmd_yaw_rate_fraction=0.5", "sim.gait_prior.steer=false"]).sim
+    assert gait_prior_for("robot.urdf", sim) is prior
+    assert seen[0].cmd_yaw_rate_fraction == 0.0 and sim.cmd_yaw_rate_fraction == 0.5
+    assert seen[0].model_copy(update={"cmd_yaw_rate_fraction": 0.5}) == sim  # nothing else differs

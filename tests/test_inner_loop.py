@@ -48,6 +48,19 @@ def test_improvement_goal_compares_with_the_open_loop_gait():
     assert improvement_goals({"reachable_vel_error_mps": 0.08}, {}) == {}
 
 
+def test_validation_plays_the_chosen_grid(monkeypatch):
+    import t2r.rl.protocol as P
+    from t2r.config import EvaluationConfig
+
+    seen = []
+    monkeypatch.setattr(P, "locomotion_eval", lambda make_env, actor, **kw: seen.append(kw) or {"val_mean_return": 1.0})
+    for which in ("training_ranges", "reachable"):
+        proto = LocomotionProtocol("robot.urdf", SimConfig(), 0, evaluation=EvaluationConfig(validation_grid=which))
+        assert proto.validate(None) == {"val_mean_return": 1.0}
+    assert seen[0]["grid"] is None  # locomotion_eval's 27 commands over the training ranges
+    np.testing.assert_array_equal(seen[1]["grid"], reachable_grid())
+
+
 def test_cloned_network_reproduces_the_gait_without_the_prior_in_the_env(peer_frog_urdf):
     from t2r.rl.imitation import clone_gait, expert_actions
 

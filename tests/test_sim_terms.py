@@ -72,6 +72,28 @@ def test_core_averages_velocity_over_the_tracking_window(peer_frog_urdf):
     assert "tracked_vel" in env.snapshot()
 
 
+@pytest.mark.testdata
+def test_yaw_rate_draws_score_finite_rewards_in_the_env(peer_frog_urdf):
+    import torch
+    from torchrl.envs.utils import step_mdp
+
+    from t2r.config import RewardsConfig
+    from t2r.sim.batched import BatchedLocomotionEnv
+
+    rewards = RewardsConfig(heading_error=-2.0, lin_vel_path_cross=-5.0, lin_vel_path_progress=1.0)
+    sim = SimConfig(self_collision=False, cmd_yaw_rate_fraction=1.0, rewards=rewards)
+    env = BatchedLocomotionEnv(peer_frog_urdf, sim, 3, seed=0)
+    td = env.reset()
+    assert np.isnan(env.core.commands.cmd[:, 3]).all()
+    yaw = env.core.commands.cmd[:, 2].copy()
+    for _ in range(3):
+        td.set("action", torch.zeros(3, env.model.nu))
+        td = env.step(td)
+        assert torch.isfinite(td["next", "reward"]).all() and torch.isfinite(td["next", "observation"]).all()
+        td = step_mdp(td)
+    np.testing.assert_array_equal(env.core.commands.cmd[:, 2], yaw)  # held, not turned towards a heading
+
+
 def test_base_and_regularisation_terms():
     c = _ctx(
         lin_vel=np.array([[0.0, 0.0, 0.3], [1.0, 0.0, -0.1]]),
@@ -211,6 +233,20 @@ def test_a_term_gets_its_own_parameters(monkeypatch):
     assert seen["tracking_lin_vel"] == {"sigma": 0.1} and seen["tracking_ang_vel"] == {"sigma": 0.1}
     assert seen["feet_air_time"] == {"target_s": 0.3, "min_command": 0.1}
     assert seen["lin_vel_z"] == {} and "heading_hold" not in seen  # zero weight: not called
+
+
+def test_yaw_rate_draws_hold_their_yaw_rate_in_heading_mode():
+    cfg = SimConfig(cmd_heading_relative=True, cmd_heading_max=0.5, cmd_forward_fraction=0.3, cmd_yaw_rate_fraction=0.5)
+    ranges = CommandRanges.from_config(cfg, robot_size_m=0.5)
+    cmds = np.array([sample_command(np.random.default_rng(s), ranges, heading_now=0.0) for s in range(2000)])
+    held = np.isnan(cmds[:, 3])
+    assert held.mean() == pytest.approx(0.7 * 0.5, abs=0.04)  # half of the draws that are not straight ahead
+    assert np.abs(cmds[held, 2]).max() > 0.9 * ranges.ang_vel_yaw  # the full yaw range, not 0.5 rad × stiffness
+    state = CommandState(3, ranges)
+    state.cmd[:] = [[0.1, 0.0, 0.8, np.nan], [0.1, 0.0, 0.8, 0.4], [0.0, 0.0, -0.3, np.nan]]
+    state.update(np.zeros(3), [np.random.default_rng(0)] * 3)
+    np.testing.assert_allclose(state.cmd[:, 2], [0.8, heading_yaw_command(np.array([0.4]), np.zeros(1), ranges)[0],
+                                                 -0.3])
 
 
 def test_relative_heading_and_forward_commands():

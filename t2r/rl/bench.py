@@ -187,6 +187,7 @@ def bench_learn(
     grid_eval: bool = True,
     progress=None,
     checkpoint_dir: str | Path | None = None,
+    evaluation=None,
 ) -> dict[str, Any]:
     """Learning benchmarks 2 and 3 of issue 5 on one robot, flat ground, all in one run.
 
@@ -200,7 +201,8 @@ def bench_learn(
 
     ``sim``/``ppo`` default to the ``quick`` preset's sections; ``frames`` overrides
     ``ppo.total_frames`` and ``seed`` ``ppo.seed`` (training, baselines and envs);
-    ``checkpoint_dir`` keeps ``policy.pt``/``checkpoint.pt``. Returns a JSON-ready dict:
+    ``checkpoint_dir`` keeps ``policy.pt``/``checkpoint.pt``; ``evaluation`` (an
+    :class:`~t2r.config.EvaluationConfig`, default its defaults) is what ``t2r train`` evaluates too. Returns a JSON-ready dict:
     ``baselines``, ``trained`` (the evaluation of the returned policy: with ``ppo.keep_best`` the
     kept one, on held-out test episodes of other reset noise than the validation episodes that
     chose it — ``kept.validation`` has its validation figures; the full
@@ -234,7 +236,8 @@ def bench_learn(
     t_start = time.perf_counter()
     prior = gait_prior_for(robot_urdf, sim, progress)  # None unless sim.gait_prior.enabled
     prior_s = time.perf_counter() - t_start
-    proto = LocomotionProtocol(robot_urdf, sim, seed, prior, vx=vx, seconds=seconds, grid=grid_eval)
+    proto = LocomotionProtocol(robot_urdf, sim, seed, prior, vx=vx, seconds=seconds, grid=grid_eval,
+                               evaluation=evaluation)
 
     limit = sim.velocity
     probe = proto.make_env(1)
@@ -364,4 +367,5 @@ def bench_learn(
         },
         "sim": sim.model_dump(mode="json"),
         "ppo": ppo.model_dump(mode="json"),
+        "evaluation": proto.evaluation.model_dump(mode="json"),
     }

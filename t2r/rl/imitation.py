@@ -128,18 +128,18 @@ def fit_actor(ac: ActorCritic, obs: torch.Tensor, actions: torch.Tensor, *, epoc
 
 
 def clone_gait(ac: ActorCritic, env, prior, *, steps: int, epochs: int = 30, noise: float = 0.05,
-               lr: float = 1e-3, seed: int = 0, dagger_rounds: int = 0) -> CloneReport:
+               lr: float = 1e-3, batch: int = 4096, seed: int = 0, dagger_rounds: int = 0) -> CloneReport:
     """Collect demonstrations of ``prior`` on ``env`` and fit ``ac``'s actor to them (in place), then
     ``dagger_rounds`` DAgger rounds (the module doc)."""
     t0 = time.perf_counter()
     obs, acts = collect_demonstrations(env, prior, steps, noise=noise, seed=seed)
-    mse = fit_actor(ac, obs, acts, epochs=epochs, lr=lr, seed=seed)
+    mse = fit_actor(ac, obs, acts, epochs=epochs, lr=lr, batch=batch, seed=seed)
     own_rms = []
     for r in range(dagger_rounds):
         new_obs, new_acts, rms = collect_on_policy(env, ac, prior, steps)
         own_rms.append(round(rms, 4))
         obs, acts = torch.cat([obs, new_obs]), torch.cat([acts, new_acts])
-        mse = fit_actor(ac, obs, acts, epochs=epochs, lr=lr, seed=seed + 1 + r, normalizer_obs=new_obs)
+        mse = fit_actor(ac, obs, acts, epochs=epochs, lr=lr, batch=batch, seed=seed + 1 + r, normalizer_obs=new_obs)
     scale = env.core.cfg.action_scale
     return CloneReport(samples=int(obs.shape[0]), epochs=epochs, mse_action=mse,
                        rms_rad=float(np.sqrt(mse)) * scale, wall_s=time.perf_counter() - t0,

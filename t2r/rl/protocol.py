@@ -29,7 +29,7 @@ import torch
 
 from t2r.config import EvaluationConfig, SimConfig, TerrainConfig
 from t2r.errors import InputError
-from t2r.rl.evaluate import TEST_SEED, VALIDATION_SEED, forward_test, locomotion_eval
+from t2r.rl.evaluate import TEST_SEED, VALIDATION_SEED, forward_test, locomotion_eval, reachable_grid
 
 #: baseline name → actor kind of :class:`ScriptedActor` and which gait prior plays under it (None, the
 #: protocol's ``"prior"``, or its ``"search"`` copy)
@@ -91,7 +91,7 @@ class LocomotionProtocol:
             return None
         import dataclasses
 
-        return dataclasses.replace(self.prior, steer_gain=0.0, blend="dominant", library=())
+        return dataclasses.replace(self.prior, steer_gain=0.0, blend="dominant", library=(), lattice=None)
 
     def make_env(self, n: int, episodes_seed: int = 0, *, with_prior=None):
         """A batched env of ``n`` envs seeded ``seed + episodes_seed``; ``with_prior`` overrides the protocol's
@@ -163,7 +163,8 @@ class LocomotionProtocol:
             env = self.make_env(self.sim.n_envs, episodes_seed=1)
             try:
                 rep = clone_gait(ac, env, self.prior, steps=gp.clone_steps, epochs=gp.clone_epochs,
-                                 noise=gp.clone_noise, seed=self.seed, dagger_rounds=gp.dagger_rounds)
+                                 noise=gp.clone_noise, batch=gp.clone_batch, seed=self.seed,
+                                 dagger_rounds=gp.dagger_rounds)
             finally:
                 env.close()
             if progress is not None:
@@ -175,7 +176,7 @@ class LocomotionProtocol:
         return init
 
     def evaluate(self, actor, episodes_seed: int, *, reachable: bool = False, with_prior: bool | None = None,
-                 forward_only: bool = False) -> dict[str, Any]:
+                 forward_only: bool = False, grid=None) -> dict[str, Any]:
         """:func:`~t2r.rl.evaluate.locomotion_eval` of ``actor`` on episodes ``episodes_seed``."""
         def envs(n: int):
             return self.make_env(n, episodes_seed, with_prior=with_prior)
@@ -184,11 +185,13 @@ class LocomotionProtocol:
             return forward_test(envs, actor, speed_limit=self.sim.velocity, vx=self.vx, seconds=self.seconds)
         reach = self.prior.reach_xy() if self.prior is not None else None
         return locomotion_eval(envs, actor, speed_limit=self.sim.velocity, vx=self.vx, seconds=self.seconds,
-                               reach_xy=reach, reachable=reachable, play_grid=self.evaluation.command_grid)
+                               reach_xy=reach, reachable=reachable, play_grid=self.evaluation.command_grid,
+                               grid=grid)
 
     def validate(self, actor, _frames: int = 0) -> dict[str, Any]:
-        """The validation evaluation (chooses the kept policy)."""
-        return self.evaluate(actor, VALIDATION_SEED)
+        """The validation evaluation (chooses the kept policy), on ``evaluation.validation_grid``."""
+        grid = reachable_grid() if self.evaluation.validation_grid == "reachable" else None
+        return self.evaluate(actor, VALIDATION_SEED, grid=grid)
 
     def test(self, actor) -> dict[str, Any]:
         """The held-out test evaluation (reports the kept policy), reachable grid included."""

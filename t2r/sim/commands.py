@@ -3,7 +3,8 @@
 Each env draws from its own ``numpy.random.Generator`` so that env i of a batch and a
 single dm-control task seeded the same way see the same commands. Heading mode (legged_gym /
 official Text2Robot code): a heading target is drawn and the yaw-rate command becomes
-``clip(k·wrap(heading* − heading), ±yaw_max)`` every control step.
+``clip(k·wrap(heading* − heading), ±yaw_max)`` every control step (except for draws that hold
+their yaw rate, ``cmd_yaw_rate_fraction``).
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ class CommandRanges:
     heading_relative: bool = False  # heading targets drawn around the current heading (else absolute, ±π)
     heading_max: float = float(np.pi)  # rad: |target − current heading| ≤ this when heading_relative
     forward_fraction: float = 0.0  # share of draws that are straight-ahead commands (vx ∈ [0, max], vy 0)
+    yaw_rate_fraction: float = 0.0  # share of draws that hold their yaw rate (no heading target: NaN), as the grid does
 
     @classmethod
     def from_config(cls, cfg: SimConfig, robot_size_m: float) -> CommandRanges:
@@ -46,6 +48,7 @@ class CommandRanges:
             heading_relative=cfg.cmd_heading_relative,
             heading_max=cfg.cmd_heading_max,
             forward_fraction=cfg.cmd_forward_fraction,
+            yaw_rate_fraction=cfg.cmd_yaw_rate_fraction,
         )
 
 
@@ -60,7 +63,8 @@ def sample_command(rng: np.random.Generator, ranges: CommandRanges, heading_now:
     With ``heading_relative`` the heading target lies within ±``heading_max`` of ``heading_now``
     (the evaluated tasks keep a heading; a fresh ±π target makes most of training a turn); with
     ``forward_fraction`` > 0 that share of the draws is straight ahead (vy 0, vx ≥ 0, heading kept),
-    as the forward test is.
+    as the forward test is; with ``yaw_rate_fraction`` > 0 that share of the (other) draws holds its yaw rate
+    for the whole draw, as the command grid's episodes do: its heading target is NaN and heading mode leaves it.
     """
     vx, vy, yaw, heading = rng.uniform(-1.0, 1.0, size=4) * np.array(
         [ranges.lin_vel_x, ranges.lin_vel_y, ranges.ang_vel_yaw, np.pi]
@@ -69,6 +73,8 @@ def sample_command(rng: np.random.Generator, ranges: CommandRanges, heading_now:
         heading = float(wrap_to_pi(heading_now + heading / np.pi * ranges.heading_max))
     if ranges.forward_fraction > 0 and rng.uniform() < ranges.forward_fraction:
         vx, vy, heading = abs(vx), 0.0, heading_now
+    elif ranges.yaw_rate_fraction > 0 and rng.uniform() < ranges.yaw_rate_fraction:
+        heading = np.nan
     if np.hypot(vx, vy) < ranges.zero_below:
         vx = vy = 0.0
     return np.array([vx, vy, yaw, heading])
@@ -104,5 +110,14 @@ class CommandState:
         due = np.flatnonzero(self.steps % self.ranges.resample_steps == 0)
         if due.size:
             self.resample(due, rngs, heading)
-        if self.ranges.heading_mode:
-            self.cmd[:, 2] = heading_yaw_command(self.cmd[:, 3], heading, self.ranges)
+        self.steer_to_heading(np.arange(self.cmd.shape[0]), heading)
+
+    def steer_to_heading(self, ids: np.ndarray, heading: np.ndarray) -> None:
+        """Heading mode: the yaw-rate command of envs ``ids`` (headings ``heading``, aligned with ``ids``) turns
+        towards their heading target; draws without one (NaN, ``yaw_rate_fraction``) keep their yaw rate."""
+        if not self.ranges.heading_mode:
+            return
+        ids = np.asarray(ids).ravel()
+        target = self.cmd[ids, 3]
+        held = np.isfinite(target)
+        self.cmd[ids[held], 2] = heading_yaw_command(target[held], np.asarray(heading)[held], self.ranges)

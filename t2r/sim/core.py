@@ -19,7 +19,7 @@ from t2r.config import SimConfig
 from t2r.robot.model import SceneIndex
 from t2r.robot.servo import ServoSpec, net_torque, setpoint_ramp
 from t2r.sim.gait_prior import GaitPrior
-from t2r.sim.commands import CommandRanges, CommandState, heading_yaw_command, wrap_to_pi
+from t2r.sim.commands import CommandRanges, CommandState, wrap_to_pi
 from t2r.sim.observations import BaseState, clock_features, compute_observation, policy_obs_dim
 from t2r.sim.rewards import REWARD_TERMS, RewardContext, compute_rewards, reward_terms
 
@@ -114,10 +114,7 @@ class LocomotionCore:
             vnoise = cfg.reset_joint_vel_noise
             qvel[row, idx.joint_qvel] = rng.uniform(-vnoise, vnoise, idx.n_joints)
         self.commands.reset(ids, self.rngs)
-        if self.ranges.heading_mode:
-            cmd = self.commands.cmd
-            # the base spawns with heading 0
-            cmd[ids, 2] = heading_yaw_command(cmd[ids, 3], np.zeros(ids.size), self.ranges)
+        self.commands.steer_to_heading(ids, np.zeros(np.asarray(ids).size))  # the base spawns with heading 0
         self.actions[ids] = 0.0
         self.last_actions[ids] = 0.0
         self.last_joint_vel[ids] = qvel[:, idx.joint_qvel]
@@ -213,7 +210,8 @@ class LocomotionCore:
             dt=dt,
             contact=contact,
             tracked_vel=tracked,
-            heading_error=wrap_to_pi(self.commands.cmd[:, 3] - state.heading) if self.ranges.heading_mode else None,
+            heading_error=(np.nan_to_num(wrap_to_pi(self.commands.cmd[:, 3] - state.heading))  # 0: yaw-rate draws
+                           if self.ranges.heading_mode else None),
         )
         reward, terms = compute_rewards(ctx, self.reward_terms, cfg.only_positive_rewards)
         power = np.sum(np.abs(state.joint_vel * torque), axis=1)

@@ -119,5 +119,6 @@ def measure_library(robot_urdf: str | Path, sim: SimConfig, prior: GaitPrior, *,
     if not entries:
         report["reason"] = "every candidate fell"
         return prior, report
-    return dataclasses.replace(prior, blend="library", library=entries, sides=sides), report
+    lattice = tuple(tuple(map(float, a)) for a in gp.library_lattice) if gp.library_lookup == "lattice" else None
+    return dataclasses.replace(prior, blend="library", library=entries, sides=sides, lattice=lattice), report
 

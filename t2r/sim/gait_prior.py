@@ -20,11 +20,16 @@ which the soft servo filters away. Patterns come from :mod:`t2r.sim.gait_search`
 
 With ``blend: library`` the prior instead holds a library of measured gaits (:class:`GaitEntry`,
 made by :mod:`t2r.sim.gait_library` from the patterns) and each command plays the one whose
-measured velocity is expected to be nearest to it.
+measured velocity is expected to be nearest to it. That map is piecewise constant and irregular
+(neighbouring commands pick unrelated gaits), which a network cloned from it cannot fit. With a
+``lattice`` (three command axes) the library is only consulted at the lattice's nodes and a
+command plays the trilinear blend of its eight surrounding nodes' gaits in phasor space — a
+teacher continuous in the command (:meth:`GaitPrior.lattice_offsets`).
 """
 
 from __future__ import annotations
 
+import itertools
 import json
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -120,6 +125,9 @@ class GaitPrior:
     #: expected error (:meth:`library_index`; yaw weighed by ``lever_m``) or stands
     library: tuple[GaitEntry, ...] = ()
     lever_m: float = 0.25
+    #: ``blend: library`` with a lattice: increasing node values of the vx, vy (m/s) and yaw-rate (rad/s) axes;
+    #: each node plays the entry :meth:`library_index` picks for it, commands in between blend their nodes
+    lattice: tuple[tuple[float, ...], ...] | None = None
 
     def __post_init__(self) -> None:
         unknown = set(self.patterns) - set(DIRECTIONS)
@@ -132,6 +140,12 @@ class GaitPrior:
         sizes = {p.amp.size for p in self.patterns.values()}
         if len(sizes) > 1:
             raise InputError(f"gait prior: patterns disagree on the joint count {sorted(sizes)}")
+        if self.lattice is not None:
+            if self.blend != "library" or len(self.lattice) != 3:
+                raise InputError("gait prior: a lattice needs blend 'library' and three axes (vx, vy, yaw)")
+            for axis in self.lattice:
+                if len(axis) < 2 or np.any(np.diff(axis) <= 0):
+                    raise InputError(f"gait prior: lattice axis {list(axis)} must have ≥ 2 increasing values")
         if self.sides is not None and sizes and np.asarray(self.sides).size not in sizes:
             raise InputError(f"gait prior: {np.asarray(self.sides).size} joint sides for {sizes.pop()} joints")
 
@@ -201,8 +215,42 @@ class GaitPrior:
         best = np.argmin(err, axis=1)
         return np.where(best == len(self.library), -1, best)
 
+    @cached_property
+    def _lattice_nodes(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per lattice node (nx, ny, nyaw, nu): the chosen entry's complex amplitude amp·e^{2πi·phase} and bias."""
+        axes = [np.asarray(a, np.float64) for a in self.lattice]
+        nodes = np.stack(np.meshgrid(*axes, indexing="ij"), -1)
+        t, idx = self._library_table, self.library_index(nodes.reshape(-1, 3))
+        z = t["amp"][idx] * np.exp(2j * np.pi * t["phase"][idx])
+        shape = nodes.shape[:-1] + (self.n_joints,)
+        return z.reshape(shape), t["bias"][idx].reshape(shape)
+
+    def lattice_offsets(self, phase: np.ndarray, commands: np.ndarray) -> np.ndarray:
+        """Joint offsets (N, nu) of the lattice: the trilinear blend, in phasor space, of the gaits of the eight
+        nodes around each command (commands outside the lattice are clamped to it). Sines of one clock blend
+        into one sine, so the result is again one pattern per command, continuous in the command."""
+        z, bias = self._lattice_nodes
+        cmd = np.asarray(commands, dtype=np.float64)[:, :3]
+        lo, frac = [], []
+        for k, axis in enumerate(self.lattice):
+            ax = np.asarray(axis, np.float64)
+            c = np.clip(cmd[:, k], ax[0], ax[-1])
+            i = np.clip(np.searchsorted(ax, c, side="right") - 1, 0, ax.size - 2)
+            lo.append(i)
+            frac.append((c - ax[i]) / (ax[i + 1] - ax[i]))
+        zz = np.zeros((cmd.shape[0], self.n_joints), dtype=complex)
+        bb = np.zeros((cmd.shape[0], self.n_joints))
+        for corner in itertools.product((0, 1), repeat=3):
+            w = np.prod([f if c else 1.0 - f for f, c in zip(frac, corner)], axis=0)[:, None]
+            at = tuple(i + c for i, c in zip(lo, corner))
+            zz += w * z[at]
+            bb += w * bias[at]
+        return bb + np.imag(zz * np.exp(2j * np.pi * np.asarray(phase, np.float64))[:, None])
+
     def offsets(self, phase: np.ndarray, commands: np.ndarray) -> np.ndarray:
         """Prior joint offsets (N, nu) for clock phases (N,) in cycles and commands (N, 3), steered when set."""
+        if self.lattice is not None:
+            return self.lattice_offsets(phase, commands)
         if self.blend == "library":  # the chosen entry's pattern; index −1 is the stand (all zeros)
             t, idx = self._library_table, self.library_index(commands)
             ph = np.asarray(phase, np.float64)[:, None] + t["phase"][idx]
@@ -226,7 +274,8 @@ class GaitPrior:
                 "patterns": {k: p.to_dict() for k, p in self.patterns.items()}, "meta": self.meta,
                 "sides": None if self.sides is None else np.asarray(self.sides, float).tolist(),
                 "steer_gain": float(self.steer_gain), "steer_max": float(self.steer_max),
-                "library": [e.to_dict() for e in self.library], "lever_m": float(self.lever_m)}
+                "library": [e.to_dict() for e in self.library], "lever_m": float(self.lever_m),
+                "lattice": None if self.lattice is None else [list(map(float, a)) for a in self.lattice]}
 
     @classmethod
     def from_dict(cls, d: dict, source: str = "gait prior") -> GaitPrior:
@@ -237,7 +286,8 @@ class GaitPrior:
                        float(d.get("min_speed", 0.02)), float(d.get("full_at", 1.0)), str(d.get("blend", "sum")),
                        dict(d.get("meta", {})), None if sides is None else np.asarray(sides, float),
                        float(d.get("steer_gain", 0.0)), float(d.get("steer_max", 0.5)),
-                       tuple(GaitEntry.from_dict(e) for e in d.get("library", [])), float(d.get("lever_m", 0.25)))
+                       tuple(GaitEntry.from_dict(e) for e in d.get("library", [])), float(d.get("lever_m", 0.25)),
+                       None if d.get("lattice") is None else tuple(tuple(map(float, a)) for a in d["lattice"]))
         except (KeyError, TypeError, ValueError) as exc:
             raise InputError(f"{source}: not a gait prior ({exc.__class__.__name__}: {exc})") from None
 

@@ -47,8 +47,10 @@ def _learn(d: dict[str, Any]) -> Row:
 
     # files before v0.13 call the searched patterns alone "open_loop_unsteered"
     search = b.get("open_loop_search", b.get("open_loop_unsteered"))
-    kind = "library" if d.get("gait_prior", {}).get("blend") == "library" else "steered"
-    base = (f"zero {b['zero_action']['distance_m']:.2f} m, random {b['random_action']['distance_m']:.2f} m"
+    gp = d.get("gait_prior", {})
+    kind = ("library lattice" if gp.get("lattice") else "library") if gp.get("blend") == "library" else "steered"
+    base = (", ".join(f"{name} {b[key]['distance_m']:.2f} m" for name, key in (("zero", "zero_action"),
+                                                                                 ("random", "random_action")) if key in b)
             + loop(f"{kind} open loop" if search else "open loop", ol)
             + loop("searched patterns alone", search))
     return ("`t2r bench learn`", f"{_subject(d)} seed {seed}", fig, base)

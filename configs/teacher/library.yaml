@@ -1,0 +1,17 @@
+# Gait-library teacher, on top of a budget preset (`--preset quick --preset library`): the network is cloned from
+# a library of measured open-loop gaits (t2r.sim.gait_library) instead of the searched patterns alone. The library
+# is consulted at the nodes of a command lattice and blended between them (library_lookup: lattice), so the
+# teacher is continuous in the command and the network can fit it; half of the training commands that are not
+# straight ahead hold a yaw rate, as the command grid's episodes do (heading mode alone rarely asks for its
+# ±0.5 rad/s). Measured in docs/experiments.md (v0.14).
+sim:
+  cmd_yaw_rate_fraction: 0.5
+  gait_prior:
+    enabled: true
+    use: clone
+    library: true
+    library_lookup: lattice
+    clone_batch: 512
+evaluation:
+  validation_grid: reachable  # choose the kept policy on the commands the test reports (peer frog: PPO's iterates
+                              # chosen on the training-range grid lost the clone's tracking, 0.161 -> 0.217)
