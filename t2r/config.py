@@ -568,7 +568,8 @@ class EvaluationConfig(Section):
                                "test (off: validation scores the forward test alone)")
     validation_grid: Literal["training_ranges", "reachable"] = Field(
         "training_ranges", description="the grid validation plays to choose the kept policy: the 27 commands over the "
-        "training ranges, or the 45 of the reachable grid the test reports (t2r.rl.evaluate.reachable_grid)")
+        "training ranges, or the 45 of the reachable grid the test reports (t2r.rl.evaluate.reachable_grid; peer "
+        "frog, library preset, seed 0: reachable 0.217 -> 0.180 m/s, lateral 1.89 -> 2.95 m)")
     baselines: list[Literal["zero_action", "random_action", "open_loop", "open_loop_search"]] = Field(
         default_factory=lambda: ["zero_action", "random_action", "open_loop", "open_loop_search"],
         description="baselines played on the test episodes (open_loop: the gait prior the network is cloned from, "

@@ -147,7 +147,8 @@ def test_bench_learn_plumbing(peer_frog_urdf):
                             "--set", "sim.gait_prior.rounds=1", "--set", "sim.gait_prior.episode_s=0.4",
                             "--set", "sim.gait_prior.warmup_s=0.1", "--set", "sim.gait_prior.validate_s=0.4",
                             "--preset", "quick", "--preset", "library",
-                            "--set", "evaluation.baselines=[zero_action, open_loop, open_loop_search]", "--json"))
+                            "--set", "evaluation.baselines=[zero_action, open_loop, open_loop_search]",
+                            "--set", "evaluation.validation_grid=reachable", "--json"))
     assert summary["preset"] == ["quick", "library"]
     # the quick preset trains on a gait prior: its open-loop baseline (here the measured gait library on its
     # lattice) is reported beside zero, and the searched patterns alone beside it

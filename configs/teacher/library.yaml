@@ -12,6 +12,3 @@ sim:
     library: true
     library_lookup: lattice
     clone_batch: 512
-evaluation:
-  validation_grid: reachable  # choose the kept policy on the commands the test reports (peer frog: PPO's iterates
-                              # chosen on the training-range grid lost the clone's tracking, 0.161 -> 0.217)
