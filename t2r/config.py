@@ -409,7 +409,7 @@ class GaitPriorConfig(Section):
     clone_steps: int = Field(250, ge=1, description="control steps of every training env recorded as demonstrations")
     clone_epochs: int = Field(30, ge=1, description="regression passes over the demonstrations")
     clone_batch: int = Field(4096, ge=1, description="regression minibatch (the library preset: 512, 8× the gradient "
-                             "steps; its fit to the lattice teacher 0.11 → 0.05 rad)")
+                             "steps; its fit to the lattice teacher 0.11 → 0.07-0.08 rad)")
     clone_noise: float = Field(0.05, ge=0, description="joint-target noise (rad) while recording (DART)")
     dagger_rounds: int = Field(2, ge=0, description="DAgger rounds after the first fit: the network drives, the "
                                                     "prior labels the states it visits, refit on all (t2r.rl.imitation)")
