@@ -247,6 +247,7 @@ def test_yaw_rate_draws_hold_their_yaw_rate_in_heading_mode():
     state.update(np.zeros(3), [np.random.default_rng(0)] * 3)
     np.testing.assert_allclose(state.cmd[:, 2], [0.8, heading_yaw_command(np.array([0.4]), np.zeros(1), ranges)[0],
                                                  -0.3])
+    np.testing.assert_allclose(state.heading_error(np.full(3, 0.1)), [0.0, 0.3, 0.0])  # held draws: no heading error
 
 
 def test_relative_heading_and_forward_commands():

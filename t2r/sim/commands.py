@@ -112,6 +112,12 @@ class CommandState:
             self.resample(due, rngs, heading)
         self.steer_to_heading(np.arange(self.cmd.shape[0]), heading)
 
+    def heading_error(self, heading: np.ndarray) -> np.ndarray | None:
+        """(N,) wrap(heading target − heading) in heading mode (0 for draws that hold a yaw rate), else None."""
+        if not self.ranges.heading_mode:
+            return None
+        return np.nan_to_num(wrap_to_pi(self.cmd[:, 3] - heading))
+
     def steer_to_heading(self, ids: np.ndarray, heading: np.ndarray) -> None:
         """Heading mode: the yaw-rate command of envs ``ids`` (headings ``heading``, aligned with ``ids``) turns
         towards their heading target; draws without one (NaN, ``yaw_rate_fraction``) keep their yaw rate."""

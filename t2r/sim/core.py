@@ -19,7 +19,7 @@ from t2r.config import SimConfig
 from t2r.robot.model import SceneIndex
 from t2r.robot.servo import ServoSpec, net_torque, setpoint_ramp
 from t2r.sim.gait_prior import GaitPrior
-from t2r.sim.commands import CommandRanges, CommandState, wrap_to_pi
+from t2r.sim.commands import CommandRanges, CommandState
 from t2r.sim.observations import BaseState, clock_features, compute_observation, policy_obs_dim
 from t2r.sim.rewards import REWARD_TERMS, RewardContext, compute_rewards, reward_terms
 
@@ -210,8 +210,7 @@ class LocomotionCore:
             dt=dt,
             contact=contact,
             tracked_vel=tracked,
-            heading_error=(np.nan_to_num(wrap_to_pi(self.commands.cmd[:, 3] - state.heading))  # 0: yaw-rate draws
-                           if self.ranges.heading_mode else None),
+            heading_error=self.commands.heading_error(state.heading),
         )
         reward, terms = compute_rewards(ctx, self.reward_terms, cfg.only_positive_rewards)
         power = np.sum(np.abs(state.joint_vel * torque), axis=1)

@@ -42,17 +42,18 @@ def _learn(d: dict[str, Any]) -> Row:
            f"slip {_f(t.get('foot_slip_mps'))} m/s, {d['budget_wall_s']:.0f} s, e2e/env-only "
            f"{_f(d['throughput'].get('ratio'))}")
     def loop(name: str, row: dict[str, Any] | None) -> str:
-        return (f", {name} {row['distance_m']:.2f} m (lateral {row['lateral_m']:.2f}, reachable "
+        return (f"{name} {row['distance_m']:.2f} m (lateral {row['lateral_m']:.2f}, reachable "
                 f"{_f(row.get('reachable_vel_error_mps'), 3)})" if row else "")
 
     # files before v0.13 call the searched patterns alone "open_loop_unsteered"
     search = b.get("open_loop_search", b.get("open_loop_unsteered"))
     gp = d.get("gait_prior", {})
     kind = ("library lattice" if gp.get("lattice") else "library") if gp.get("blend") == "library" else "steered"
-    base = (", ".join(f"{name} {b[key]['distance_m']:.2f} m" for name, key in (("zero", "zero_action"),
-                                                                                 ("random", "random_action")) if key in b)
-            + loop(f"{kind} open loop" if search else "open loop", ol)
-            + loop("searched patterns alone", search))
+    parts = [f"{name} {b[key]['distance_m']:.2f} m" for name, key in (("zero", "zero_action"),
+                                                                    ("random", "random_action")) if key in b]
+    parts += [p for p in (loop(f"{kind} open loop" if search else "open loop", ol),
+                          loop("searched patterns alone", search)) if p]
+    base = ", ".join(parts)
     return ("`t2r bench learn`", f"{_subject(d)} seed {seed}", fig, base)
 
 
