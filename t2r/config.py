@@ -443,6 +443,9 @@ class GaitPriorConfig(Section):
         "legs play the left legs' motion mirrored, at once or half a cycle later: no crab, no turn); the better "
         "of the free and the symmetric winner is kept"
     )
+    mirror_transfer: bool = Field(False, description="after the validation, replay each of y+/y-/yaw+/yaw- beside "
+                                  "the mirror image of its opposite's winner (a left/right symmetric robot walks "
+                                  "both ways alike) and keep the better; the search often finds one side only")
     mirror_tol: float = Field(0.15, gt=0, le=1, description="a joint's mirror partner lies within this × robot size")
     validate_top: int = Field(4, ge=1, description="best candidates per direction replayed for validation")
     validate_s: float = Field(6.0, gt=0, description="validation episode length (several envs per candidate), s")

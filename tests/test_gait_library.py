@@ -152,5 +152,6 @@ def test_library_preset_sets_the_lattice_teacher_on_a_budget_preset():
     cfg = load_config(["quick", "library"])
     gp = cfg.sim.gait_prior
     assert gp.enabled and gp.use == "clone" and gp.library and gp.library_lookup == "lattice"
-    assert gp.clone_batch == 512 and cfg.sim.cmd_yaw_rate_fraction == 0.5
-    assert load_config(["quick"]).sim.gait_prior.library is False  # the default path keeps the searched patterns
+    assert gp.clone_batch == 512 and cfg.sim.cmd_yaw_rate_fraction == 0.5 and gp.mirror_transfer
+    quick = load_config(["quick"]).sim.gait_prior
+    assert quick.library is False and quick.mirror_transfer is False  # the default path keeps the searched patterns

@@ -211,6 +211,8 @@ def test_a_slow_forward_gait_restarts_the_search_with_longer_episodes(monkeypatc
 
     shown = str(GaitSearchProgress(1, 5, {"x+": 0.26}, 3.0, True))
     assert shown == "gait search restart round 1/5 (3 s): best x+ 0.26"
+    assert str(GaitSearchProgress(6, 5, {}, 1.0)).startswith("gait search validation")
+    assert str(GaitSearchProgress(7, 5, {}, 1.0)).startswith("gait search mirror transfer")
     assert prior.patterns["x+"].speed == 0.26 and prior.patterns["x+"].amp[0] == 0.6  # the restart's
     assert prior.patterns["x-"].speed == 0.2 and prior.patterns["x-"].amp[0] == 0.3  # the first search's
     r = prior.meta["restart"]
@@ -329,3 +331,51 @@ def test_open_loop_measurements_ignore_the_training_command_mix(monkeypatch):
     assert gait_prior_for("robot.urdf", sim) is prior
     assert seen[0].cmd_yaw_rate_fraction == 0.0 and sim.cmd_yaw_rate_fraction == 0.5
     assert seen[0].model_copy(update={"cmd_yaw_rate_fraction": 0.5}) == sim  # nothing else differs
+
+
+def test_mirror_transfer_keeps_the_better_of_a_gait_and_its_opposite_mirrored(peer_frog_urdf):
+    from t2r.sim.symmetry import mirror_pattern
+
+    cfg = load_config(["smoke"], None, [
+        "sim.gait_clock_hz=1.5", "sim.gait_prior.enabled=true", "sim.gait_prior.directions=[y+, y-, x+]",
+        "sim.gait_prior.population=16", "sim.gait_prior.rounds=1", "sim.gait_prior.episode_s=1.5",
+        "sim.gait_prior.warmup_s=0.5", "sim.gait_prior.validate_s=1.5", "sim.self_collision=false",
+        "sim.gait_prior.mirror=[]", "sim.gait_prior.mirror_transfer=true",
+    ]).sim
+    seen = []
+    prior, rounds = search_gait_prior(peer_frog_urdf, cfg, progress=seen.append)
+    # one round, the validation, then the transfer round (x+ has no mirror partner: it only replays)
+    assert [r.round for r in rounds] == [0, 1, 2]
+    transfer = prior.meta["mirror"]["transfer"]
+    assert set(transfer) == {"y+", "y-"}
+    mm = MirrorMap(np.array(prior.meta["mirror"]["map"]["pair"]), np.array(prior.meta["mirror"]["map"]["sign"]), 0.0)
+    ph = np.linspace(0.0, 1.0, 5)
+    for d in ("y+", "y-"):
+        t = transfer[d]
+        assert t["kept"] == ("mirrored" if t["mirrored"] > t["own"] else "own")
+        assert rounds[-1].best_score[d] == pytest.approx(t[t["kept"]], abs=1e-4)
+    # a kept image is the mirror of the other side's winner (checked where that side kept its own; with this
+    # seed y- keeps its own winner and y+ takes its image)
+    assert (transfer["y+"]["kept"], transfer["y-"]["kept"]) == ("mirrored", "own")
+    for d, other in (("y+", "y-"), ("y-", "y+")):
+        if transfer[d]["kept"] == "mirrored" and transfer[other]["kept"] == "own":
+            np.testing.assert_allclose(prior.patterns[d].offsets(ph),
+                                       mirror_pattern(prior.patterns[other], mm).offsets(ph), atol=1e-12)
+    # off by default: no transfer round
+    plain = cfg.model_copy(update={"gait_prior": cfg.gait_prior.model_copy(update={"mirror_transfer": False})})
+    prior2, rounds2 = search_gait_prior(peer_frog_urdf, plain)
+    assert [r.round for r in rounds2] == [0, 1] and "transfer" not in prior2.meta["mirror"]
+
+
+def test_mirror_transfer_leaves_a_robot_without_a_mirror_map_alone(peer_frog_urdf, monkeypatch):
+    import t2r.sim.gait_search as gs
+
+    sim = load_config(["smoke"], None, ["sim.gait_clock_hz=1.5", "sim.gait_prior.population=4"]).sim
+    pats = {d: GaitPattern(np.full(8, 0.2), np.zeros(8), np.zeros(8), 0.1) for d in ("y+", "y-")}
+    prior = GaitPrior(1.5, pats, meta={"mirror": {"note": ""}})
+    monkeypatch.setattr(gs, "find_mirror_map", lambda *a, **k: (None, "joint 3 has no mirror partner"))
+    out, rnd = gs.transfer_mirror_images(peer_frog_urdf, sim, prior, 6)
+    assert rnd is None and out.patterns == prior.patterns
+    assert out.meta["mirror"]["transfer"] == {"note": "joint 3 has no mirror partner"}
+    alone = GaitPrior(1.5, {"x+": pats["y+"]})  # no direction with its mirror partner: nothing to play
+    assert gs.transfer_mirror_images(peer_frog_urdf, sim, alone, 6) == (alone, None)

@@ -103,3 +103,19 @@ def test_our_own_robots_have_a_mirror_map(tmp_path):
     assert why == "" and mm.max_mismatch_m < 0.005
     side = joint_sides(anchors, env.index.size_m)
     assert np.all(side != 0) and np.all(side[mm.pair] == -side)  # partners sit on opposite sides
+
+
+def test_mirror_pattern_plays_the_mirror_image_of_the_posture():
+    from t2r.sim.gait_prior import GaitPattern
+    from t2r.sim.symmetry import mirror_pattern
+
+    mm, _ = find_mirror_map(ANCHORS, AXES, size_m=0.3)
+    rng = np.random.default_rng(0)
+    pat = GaitPattern(rng.uniform(0, 1, 9), rng.uniform(0, 1, 9), rng.uniform(-0.5, 0.5, 9), 0.12)
+    img = mirror_pattern(pat, mm)
+    ph = np.linspace(0.0, 1.0, 7)
+    # at every clock phase the image's posture is the mirror of the original's (no lag)
+    np.testing.assert_allclose(img.offsets(ph), mm.mirror(pat.offsets(ph)), atol=1e-12)
+    back = mirror_pattern(img, mm)  # an involution
+    np.testing.assert_allclose(back.offsets(ph), pat.offsets(ph), atol=1e-12)
+    assert img.speed == pat.speed and (img.amp >= 0).all()

@@ -3,7 +3,9 @@
 # is consulted at the nodes of a command lattice and blended between them (library_lookup: lattice), so the
 # teacher is continuous in the command and the network can fit it; half of the training commands that are not
 # straight ahead hold a yaw rate, as the command grid's episodes do (heading mode alone rarely asks for its
-# ±0.5 rad/s). Measured in docs/experiments.md (v0.14).
+# ±0.5 rad/s). The sideways and turning gaits a left/right symmetric robot found on one side only are given to the
+# other side too, mirrored (mirror_transfer; procedural frog: y- 0.02 -> 0.08 m/s, yaw- 0.58 -> 0.97 rad/s).
+# Measured in docs/experiments.md (v0.14, v0.15).
 sim:
   cmd_yaw_rate_fraction: 0.5
   gait_prior:
@@ -12,3 +14,4 @@ sim:
     library: true
     library_lookup: lattice
     clone_batch: 512
+    mirror_transfer: true

@@ -232,7 +232,8 @@ class GaitSearchProgress:
 
     def __str__(self) -> str:
         speeds = " ".join(f"{k} {v:.2f}" for k, v in self.best_speed.items())
-        step = f"round {self.round}/{self.rounds}" if self.round <= self.rounds else "validation"
+        step = (f"round {self.round}/{self.rounds}" if self.round <= self.rounds else
+                "validation" if self.round == self.rounds + 1 else "mirror transfer")
         what = "gait search restart" if self.restart else "gait search"
         return f"{what} {step} ({self.wall_s:.0f} s): best {speeds}"
 

@@ -27,6 +27,7 @@ score wins and its mean speed becomes the pattern's speed (patterns that fell ge
 are never played). Cost: ``populations × population × (rounds × episode_s + validate_s) /
 control_dt`` env steps (default (6 + 2) × 96 × (5 × 3 + 6) / 0.02 ≈ 0.81 M, ≈ 95 s on one core),
 and as much again, with longer episodes, when the search restarts (:func:`search_gait_prior`).
+``mirror_transfer`` adds one ``validate_s`` round of all directions (:func:`transfer_mirror_images`, ≈ 20 s).
 """
 
 from __future__ import annotations
@@ -42,12 +43,14 @@ import torch
 
 from t2r.config import SimConfig
 from t2r.sim.gait_prior import DIRECTIONS, GaitPattern, GaitPrior
-from t2r.sim.symmetry import env_joint_geometry, find_mirror_map, symmetrize_patterns
+from t2r.sim.symmetry import env_joint_geometry, find_mirror_map, mirror_pattern, symmetrize_patterns
 
 #: step sizes of the round-1 mutations: (amplitude, bias) as fractions of their bounds, phase in cycles
 _MUTATION = (0.12, 0.12, 0.06)
 _SHRINK = 0.7
 _FELL = -10.0
+#: the direction a gait's left/right mirror image walks (the mirror flips sideways speed and yaw rate)
+MIRROR_PARTNER = {"y+": "y-", "y-": "y+", "yaw+": "yaw-", "yaw-": "yaw+"}
 
 
 @dataclass
@@ -139,7 +142,22 @@ def search_gait_prior(
     direction keeps the pattern of the two with the better validation score (both validated
     alike, so the scores compare). ``meta["restart"]`` says why and which search each kept
     pattern comes from; the rounds of both searches are returned, the restart's after the first's.
+    With ``sim.gait_prior.mirror_transfer``, :func:`transfer_mirror_images` runs last (one more round).
     """
+    prior, history = _search_with_restart(robot_urdf, sim, progress)
+    if sim.gait_prior.mirror_transfer:
+        prior, rnd = transfer_mirror_images(robot_urdf, sim, prior, sim.gait_prior.rounds + 1)
+        if rnd is not None:
+            history.append(rnd)
+            if progress is not None:
+                progress(rnd)
+    return prior, history
+
+
+def _search_with_restart(
+    robot_urdf: str | Path, sim: SimConfig, progress: Callable[[SearchRound], None] | None
+) -> tuple[GaitPrior, list[SearchRound]]:
+    """One search, and the restart of :func:`search_gait_prior`'s doc when it is asked for and due."""
     gp = sim.gait_prior
     prior, history = _search_once(robot_urdf, sim, progress)
     score = history[-1].best_score.get(gp.restart_on)  # the validation round's score per direction
@@ -169,6 +187,81 @@ def search_gait_prior(
     }
     merged = dataclasses.replace(prior, patterns=patterns, meta=meta)
     return merged, history + history2
+
+
+def transfer_mirror_images(
+    robot_urdf: str | Path, sim: SimConfig, prior: GaitPrior, round_index: int
+) -> tuple[GaitPrior, SearchRound | None]:
+    """Give each of y+/y-/yaw+/yaw- the mirror image of its opposite's pattern where that walks better.
+
+    A left/right symmetric robot walks both ways alike, but the search often finds a good gait on one side
+    only (procedural frog: y+ 0.08 m/s, y- 0.02). One batched env plays every pattern of ``prior`` in
+    ``population`` envs for ``validate_s``: for a direction with its mirror partner in the prior, half the
+    envs play its own pattern and half the partner's mirror image (:func:`~t2r.sim.symmetry.mirror_pattern`);
+    the image replaces the pattern when its mean score is higher and none of its envs fell (its speed is
+    the one measured here). Returns the prior (``meta["mirror"]["transfer"]``: per direction the two mean
+    scores and which was kept) and the round (None, prior unchanged, when the robot has no mirror map).
+    """
+    from t2r.sim.batched import BatchedLocomotionEnv
+
+    gp = sim.gait_prior
+    dirs = list(prior.patterns)
+    pairs = [d for d in dirs if MIRROR_PARTNER.get(d) in prior.patterns]
+    if not pairs:
+        return prior, None
+    k_pop = max(2, gp.population)
+    n = k_pop * len(dirs)
+    t0 = time.perf_counter()
+    env = BatchedLocomotionEnv(robot_urdf, sim, n, seed=gp.seed, nthreads=sim.nthreads)
+    anchors, axes = env_joint_geometry(env)
+    mirror_map, note = find_mirror_map(anchors, axes, env.index.size_m, gp.mirror_tol)
+    if mirror_map is None:
+        env.close()
+        meta = {**prior.meta, "mirror": {**prior.meta.get("mirror", {}), "transfer": {"note": note}}}
+        return dataclasses.replace(prior, meta=meta), None
+    nu = env.model.nu
+    amp, phase, bias = np.empty((n, nu)), np.empty((n, nu)), np.empty((n, nu))
+    mine = np.ones(n, dtype=bool)  # the env plays its direction's own pattern (else the partner's image)
+    images = {d: mirror_pattern(prior.patterns[MIRROR_PARTNER[d]], mirror_map) for d in pairs}
+    for k, d in enumerate(dirs):
+        rows = slice(k * k_pop, (k + 1) * k_pop)
+        p = prior.patterns[d]
+        amp[rows], phase[rows], bias[rows] = p.amp, p.phase, p.bias
+        if d in images:
+            half = slice(k * k_pop + k_pop // 2, (k + 1) * k_pop)
+            mine[half] = False
+            img = images[d]
+            amp[half], phase[half], bias[half] = img.amp, img.phase, img.bias
+    dt = env.core.control_dt
+    steps = max(2, int(round(gp.validate_s / dt)))
+    warm = min(steps - 1, int(round(gp.warmup_s / dt)))
+    disp, dyaw, fell = _play(env, amp, phase, bias, sim, steps, warm)
+    lever_yaw = 0.5 * env.index.size_m
+    env.close()
+    patterns, report, kept_score = dict(prior.patterns), {}, {}
+    for k, d in enumerate(dirs):
+        rows = np.arange(k * k_pop, (k + 1) * k_pop)
+        lever = lever_yaw if DIRECTIONS[d][2] else gp.drift_lever_m
+        score, speed = direction_scores(d, disp[rows], dyaw[rows], (steps - warm) * dt, lever, gp.drift_weight)
+        score[fell[rows]] = _FELL
+        own = mine[rows]
+        kept_score[d] = float(score[own].mean())
+        if d not in images:
+            continue
+        own_mean, img_mean = float(score[own].mean()), float(score[~own].mean())
+        take = img_mean > own_mean and not fell[rows][~own].any()
+        report[d] = {"own": round(own_mean, 4), "mirrored": round(img_mean, 4), "kept": "mirrored" if take else "own"}
+        if take:
+            patterns[d] = dataclasses.replace(images[d], speed=float(speed[~own].mean()))
+            kept_score[d] = img_mean
+    env_steps = int(prior.meta.get("env_steps", 0)) + n * steps
+    mirror = {**prior.meta.get("mirror", {}), "transfer": report}
+    mirror["map"] = mirror.get("map") or mirror_map.to_dict()
+    meta = {**prior.meta, "env_steps": env_steps, "mirror": mirror,
+            "wall_s": round(float(prior.meta.get("wall_s", 0.0)) + time.perf_counter() - t0, 2)}
+    rnd = SearchRound(round_index, kept_score, {d: patterns[d].speed for d in dirs}, env_steps,
+                      time.perf_counter() - t0)
+    return dataclasses.replace(prior, patterns=patterns, meta=meta), rnd
 
 
 def _search_once(

@@ -19,9 +19,13 @@ by its mirror image (Raibert's symmetric gaits; the symmetry terms of Mittal et 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
+
+if TYPE_CHECKING:
+    from t2r.sim.gait_prior import GaitPattern
 
 _REFLECT = np.array([1.0, -1.0, 1.0])
 
@@ -126,3 +130,16 @@ def symmetrize_patterns(amp: np.ndarray, phase: np.ndarray, bias: np.ndarray, de
             else:
                 bias[:, j] = 0.0
                 amp[~lagged, j] = 0.0
+
+
+def mirror_pattern(pattern: GaitPattern, mm: MirrorMap) -> GaitPattern:
+    """The left/right mirror image of a periodic ``pattern``: joint ``pair[j]`` plays ``sign[j]`` × joint
+    ``j``'s sinusoid (a negated sinusoid is the same one half a cycle later). It walks with the sideways
+    speed and the yaw rate negated (``pattern.speed`` is kept: measure it again)."""
+    from t2r.sim.gait_prior import GaitPattern
+
+    amp, phase, bias = np.empty_like(pattern.amp), np.empty_like(pattern.phase), np.empty_like(pattern.bias)
+    amp[mm.pair] = pattern.amp
+    phase[mm.pair] = np.mod(pattern.phase + np.where(mm.sign < 0, 0.5, 0.0), 1.0)
+    bias[mm.pair] = mm.sign * pattern.bias
+    return GaitPattern(amp, phase, bias, pattern.speed)
