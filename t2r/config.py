@@ -515,6 +515,9 @@ class SimConfig(Section):
     cmd_yaw_rate_fraction: float = Field(0.0, ge=0, le=1, description="share of the other draws that hold their yaw "
                                          "rate (no heading target), like the command grid's episodes: heading mode "
                                          "alone rarely asks for the grid's ±0.5 rad/s")
+    cmd_lattice_fraction: float = Field(0.0, ge=0, le=1, description="share of the draws that are not straight "
+                                        "ahead taken at a node of gait_prior.library_lattice (holding its yaw rate): "
+                                        "the commands where the library's teacher plays a measured gait")
     heading_stiffness: float = Field(0.5, ge=0, description="yaw cmd = clip(k·wrap(heading*−heading), ±max)")
     resampling_s: float = Field(10.0, gt=0, description="command resampling period, s")
     # observation scales

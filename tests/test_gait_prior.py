@@ -327,10 +327,11 @@ def test_open_loop_measurements_ignore_the_training_command_mix(monkeypatch):
     seen = []
     prior = GaitPrior(1.5, {"x+": GaitPattern(np.full(2, 0.2), np.zeros(2), np.zeros(2), 0.3)})
     monkeypatch.setattr(gs, "search_gait_prior", lambda urdf, sim, progress=None: (seen.append(sim) or prior, []))
-    sim = load_config(["quick"], None, ["sim.cmd_yaw_rate_fraction=0.5", "sim.gait_prior.steer=false"]).sim
+    sim = load_config(["quick"], None, ["sim.cmd_yaw_rate_fraction=0.5", "sim.cmd_lattice_fraction=0.3",
+                                        "sim.gait_prior.steer=false"]).sim
     assert gait_prior_for("robot.urdf", sim) is prior
-    assert seen[0].cmd_yaw_rate_fraction == 0.0 and sim.cmd_yaw_rate_fraction == 0.5
-    assert seen[0].model_copy(update={"cmd_yaw_rate_fraction": 0.5}) == sim  # nothing else differs
+    assert seen[0].cmd_yaw_rate_fraction == 0.0 and seen[0].cmd_lattice_fraction == 0.0
+    assert seen[0].model_copy(update={"cmd_yaw_rate_fraction": 0.5, "cmd_lattice_fraction": 0.3}) == sim  # nothing else
 
 
 def test_mirror_transfer_keeps_the_better_of_a_gait_and_its_opposite_mirrored(peer_frog_urdf):

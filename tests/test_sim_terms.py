@@ -235,6 +235,28 @@ def test_a_term_gets_its_own_parameters(monkeypatch):
     assert seen["lin_vel_z"] == {} and "heading_hold" not in seen  # zero weight: not called
 
 
+def test_lattice_draws_are_nodes_of_the_library_lattice():
+    cfg = SimConfig(cmd_heading_relative=True, cmd_heading_max=0.5, cmd_forward_fraction=0.3, cmd_lattice_fraction=0.5,
+                    cmd_yaw_rate_fraction=0.5)
+    ranges = CommandRanges.from_config(cfg, robot_size_m=0.5)
+    axes = cfg.gait_prior.library_lattice
+    cmds = np.array([sample_command(np.random.default_rng(s), ranges, heading_now=0.0) for s in range(3000)])
+    at_node = np.all([np.isin(cmds[:, k], axes[k]) for k in range(3)], axis=0)
+    assert at_node.mean() == pytest.approx(0.7 * 0.5, abs=0.04)  # half of the draws that are not straight ahead
+    assert np.isnan(cmds[at_node, 3]).all()  # they hold their yaw rate
+    for k in range(3):  # every node value of every axis is drawn
+        assert set(np.unique(cmds[at_node, k])) == set(axes[k])
+    # of the other draws, half hold a yaw rate as before; with no lattice share the draws are unchanged
+    rest = ~at_node & ~(cmds[:, 1] == 0.0)
+    assert np.isnan(cmds[rest, 3]).mean() == pytest.approx(0.5, abs=0.06)
+    plain = CommandRanges.from_config(cfg.model_copy(update={"cmd_lattice_fraction": 0.0}), robot_size_m=0.5)
+    before = CommandRanges.from_config(SimConfig(cmd_heading_relative=True, cmd_heading_max=0.5, cmd_forward_fraction=0.3,
+                                                 cmd_yaw_rate_fraction=0.5), robot_size_m=0.5)
+    for s in range(20):
+        np.testing.assert_array_equal(sample_command(np.random.default_rng(s), plain),
+                                      sample_command(np.random.default_rng(s), before))
+
+
 def test_yaw_rate_draws_hold_their_yaw_rate_in_heading_mode():
     cfg = SimConfig(cmd_heading_relative=True, cmd_heading_max=0.5, cmd_forward_fraction=0.3, cmd_yaw_rate_fraction=0.5)
     ranges = CommandRanges.from_config(cfg, robot_size_m=0.5)

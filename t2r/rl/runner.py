@@ -182,9 +182,9 @@ def gait_prior_for(urdf: str | Path, sim, progress: Callable | None = None):
         return None
     import dataclasses
 
-    # open-loop measurements do not depend on the training-command mix: without this the yaw-rate draws would
+    # open-loop measurements do not depend on the training-command mix: without this the yaw-rate/lattice draws would
     # shift the envs' random streams and the search would find other patterns for the same robot and seed
-    sim = sim.model_copy(update={"cmd_yaw_rate_fraction": 0.0})
+    sim = sim.model_copy(update={"cmd_yaw_rate_fraction": 0.0, "cmd_lattice_fraction": 0.0})
 
     from t2r.sim.gait_search import search_gait_prior
 

@@ -31,6 +31,8 @@ class CommandRanges:
     heading_max: float = float(np.pi)  # rad: |target − current heading| ≤ this when heading_relative
     forward_fraction: float = 0.0  # share of draws that are straight-ahead commands (vx ∈ [0, max], vy 0)
     yaw_rate_fraction: float = 0.0  # share of draws that hold their yaw rate (no heading target: NaN), as the grid does
+    lattice_fraction: float = 0.0  # share of draws at a node of ``lattice`` (holding its yaw rate)
+    lattice: tuple[tuple[float, ...], ...] = ()  # node values of the vx, vy (m/s) and yaw-rate (rad/s) axes
 
     @classmethod
     def from_config(cls, cfg: SimConfig, robot_size_m: float) -> CommandRanges:
@@ -49,6 +51,8 @@ class CommandRanges:
             heading_max=cfg.cmd_heading_max,
             forward_fraction=cfg.cmd_forward_fraction,
             yaw_rate_fraction=cfg.cmd_yaw_rate_fraction,
+            lattice_fraction=cfg.cmd_lattice_fraction,
+            lattice=tuple(tuple(float(v) for v in axis) for axis in cfg.gait_prior.library_lattice),
         )
 
 
@@ -63,7 +67,9 @@ def sample_command(rng: np.random.Generator, ranges: CommandRanges, heading_now:
     With ``heading_relative`` the heading target lies within ±``heading_max`` of ``heading_now``
     (the evaluated tasks keep a heading; a fresh ±π target makes most of training a turn); with
     ``forward_fraction`` > 0 that share of the draws is straight ahead (vy 0, vx ≥ 0, heading kept),
-    as the forward test is; with ``yaw_rate_fraction`` > 0 that share of the (other) draws holds its yaw rate
+    as the forward test is; with ``lattice_fraction`` > 0 that share of the other draws is a node of ``lattice``
+    (each axis's value drawn uniformly; the gait library's nodes, where its teacher plays a measured gait) and
+    holds its yaw rate; with ``yaw_rate_fraction`` > 0 that share of the (other) draws holds its yaw rate
     for the whole draw, as the command grid's episodes do: its heading target is NaN and heading mode leaves it.
     """
     vx, vy, yaw, heading = rng.uniform(-1.0, 1.0, size=4) * np.array(
@@ -73,6 +79,9 @@ def sample_command(rng: np.random.Generator, ranges: CommandRanges, heading_now:
         heading = float(wrap_to_pi(heading_now + heading / np.pi * ranges.heading_max))
     if ranges.forward_fraction > 0 and rng.uniform() < ranges.forward_fraction:
         vx, vy, heading = abs(vx), 0.0, heading_now
+    elif ranges.lattice_fraction > 0 and rng.uniform() < ranges.lattice_fraction:
+        vx, vy, yaw = (axis[rng.integers(len(axis))] for axis in ranges.lattice)
+        heading = np.nan
     elif ranges.yaw_rate_fraction > 0 and rng.uniform() < ranges.yaw_rate_fraction:
         heading = np.nan
     if np.hypot(vx, vy) < ranges.zero_below:
