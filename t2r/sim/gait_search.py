@@ -126,6 +126,24 @@ def _play(env, amp: np.ndarray, phase: np.ndarray, bias: np.ndarray, sim: SimCon
     return vel_sum * dt, dyaw, fell
 
 
+def _play_scored(env, amp: np.ndarray, phase: np.ndarray, bias: np.ndarray, sim: SimConfig, seconds: float,
+                 row_dirs: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+    """:func:`_play` every env's pattern for ``seconds`` and score env i for direction ``row_dirs[i]``
+    (:func:`direction_scores`; a base that touched the ground scores ``_FELL``) → (score, speed, steps)."""
+    gp, dt = sim.gait_prior, env.core.control_dt
+    steps = max(2, int(round(seconds / dt)))
+    warm = min(steps - 1, int(round(gp.warmup_s / dt)))
+    disp, dyaw, fell = _play(env, amp, phase, bias, sim, steps, warm)
+    score, speed = np.empty(env.n), np.empty(env.n)
+    for name in dict.fromkeys(row_dirs.tolist()):
+        rows = row_dirs == name
+        lever = 0.5 * env.index.size_m if DIRECTIONS[name][2] else gp.drift_lever_m  # yaw as a speed at half the size
+        score[rows], speed[rows] = direction_scores(name, disp[rows], dyaw[rows], (steps - warm) * dt, lever,
+                                                    gp.drift_weight)
+    score[fell] = _FELL
+    return score, speed, steps
+
+
 def search_gait_prior(
     robot_urdf: str | Path,
     sim: SimConfig,
@@ -232,27 +250,21 @@ def transfer_mirror_images(
             mine[half] = False
             img = images[d]
             amp[half], phase[half], bias[half] = img.amp, img.phase, img.bias
-    dt = env.core.control_dt
-    steps = max(2, int(round(gp.validate_s / dt)))
-    warm = min(steps - 1, int(round(gp.warmup_s / dt)))
-    disp, dyaw, fell = _play(env, amp, phase, bias, sim, steps, warm)
-    lever_yaw = 0.5 * env.index.size_m
+    row_dirs = np.repeat(dirs, k_pop)
+    score, speed, steps = _play_scored(env, amp, phase, bias, sim, gp.validate_s, row_dirs)
     env.close()
     patterns, report, kept_score = dict(prior.patterns), {}, {}
-    for k, d in enumerate(dirs):
-        rows = np.arange(k * k_pop, (k + 1) * k_pop)
-        lever = lever_yaw if DIRECTIONS[d][2] else gp.drift_lever_m
-        score, speed = direction_scores(d, disp[rows], dyaw[rows], (steps - warm) * dt, lever, gp.drift_weight)
-        score[fell[rows]] = _FELL
-        own = mine[rows]
+    for d in dirs:
+        own, theirs = (row_dirs == d) & mine, (row_dirs == d) & ~mine
         kept_score[d] = float(score[own].mean())
         if d not in images:
             continue
-        own_mean, img_mean = float(score[own].mean()), float(score[~own].mean())
-        take = img_mean > own_mean and not fell[rows][~own].any()
-        report[d] = {"own": round(own_mean, 4), "mirrored": round(img_mean, 4), "kept": "mirrored" if take else "own"}
+        img_mean = float(score[theirs].mean())
+        take = img_mean > kept_score[d] and not (score[theirs] <= _FELL).any()
+        report[d] = {"own": round(kept_score[d], 4), "mirrored": round(img_mean, 4),
+                     "kept": "mirrored" if take else "own"}
         if take:
-            patterns[d] = dataclasses.replace(images[d], speed=float(speed[~own].mean()))
+            patterns[d] = dataclasses.replace(images[d], speed=float(speed[theirs].mean()))
             kept_score[d] = img_mean
     env_steps = int(prior.meta.get("env_steps", 0)) + n * steps
     mirror = {**prior.meta.get("mirror", {}), "transfer": report}
@@ -288,9 +300,6 @@ def _search_once(
     n = k_pop * len(slots)
     env = BatchedLocomotionEnv(robot_urdf, sim, n, seed=gp.seed, nthreads=sim.nthreads)
     nu = env.model.nu
-    lever_yaw = 0.5 * env.index.size_m  # a yaw direction's turning rate as a speed
-    lever_lin = gp.drift_lever_m  # a linear direction's heading drift as sideways error
-    dt = env.core.control_dt
     # the symmetric populations draw from a stream of their own: the free ones search as without them
     rng, rng_sym = np.random.default_rng(gp.seed), np.random.default_rng([gp.seed, 1])
     slot_rng = [rng_sym if sym else rng for _, sym in slots]
@@ -318,20 +327,13 @@ def _search_once(
     n_elite = max(2, int(round(gp.elite_frac * k_pop)))
     env_steps = 0
 
+    row_dirs = np.repeat([name for name, _ in slots], k_pop)
+
     def play(seconds_total: float) -> tuple[np.ndarray, np.ndarray]:
         """Play every env's pattern open loop → (score, speed) per env."""
         nonlocal env_steps
-        steps = max(2, int(round(seconds_total / dt)))
-        warm = min(steps - 1, int(round(gp.warmup_s / dt)))
-        disp, dyaw, fell = _play(env, amp, phase, bias, sim, steps, warm)
+        score, speed, steps = _play_scored(env, amp, phase, bias, sim, seconds_total, row_dirs)
         env_steps += n * steps
-        score, speed = np.empty(n), np.empty(n)
-        for k, (name, _) in enumerate(slots):
-            sl = slice(k * k_pop, (k + 1) * k_pop)
-            lever = lever_yaw if DIRECTIONS[name][2] else lever_lin
-            score[sl], speed[sl] = direction_scores(name, disp[sl], dyaw[sl], (steps - warm) * dt, lever,
-                                                    gp.drift_weight)
-        score[fell] = _FELL
         return score, speed
 
     def best_per_direction(score: np.ndarray) -> dict[str, int]:
