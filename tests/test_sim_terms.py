@@ -249,12 +249,16 @@ def test_lattice_draws_are_nodes_of_the_library_lattice():
     # of the other draws, half hold a yaw rate as before; with no lattice share the draws are unchanged
     rest = ~at_node & ~(cmds[:, 1] == 0.0)
     assert np.isnan(cmds[rest, 3]).mean() == pytest.approx(0.5, abs=0.06)
+    # with no lattice share no extra random number is drawn: the stream is the draw (4 numbers), the forward coin,
+    # then the yaw-rate coin for the draws that are not straight ahead, exactly as before the lattice existed
     plain = CommandRanges.from_config(cfg.model_copy(update={"cmd_lattice_fraction": 0.0}), robot_size_m=0.5)
-    before = CommandRanges.from_config(SimConfig(cmd_heading_relative=True, cmd_heading_max=0.5, cmd_forward_fraction=0.3,
-                                                 cmd_yaw_rate_fraction=0.5), robot_size_m=0.5)
     for s in range(20):
-        np.testing.assert_array_equal(sample_command(np.random.default_rng(s), plain),
-                                      sample_command(np.random.default_rng(s), before))
+        rng, ref = np.random.default_rng(s), np.random.default_rng(s)
+        sample_command(rng, plain)
+        ref.uniform(-1.0, 1.0, size=4)
+        if ref.uniform() >= plain.forward_fraction:
+            ref.uniform()
+        assert rng.uniform() == ref.uniform()  # the next number of both streams: nothing else was drawn
 
 
 def test_yaw_rate_draws_hold_their_yaw_rate_in_heading_mode():
