@@ -694,6 +694,16 @@ class PPOConfig(Section):
     obs_norm: bool = Field(True, description="running mean/std observation normaliser (saved with the policy)")
     obs_clip: float = Field(10.0, gt=0, description="normalised observations are clipped to ± this")
     init_log_std: float = Field(0.0, description="initial state-independent log-std of the pre-tanh Gaussian")
+    phase_harmonics: int = Field(
+        0, ge=0, le=4, description="> 0: a gait + feedback actor — a network of the command outputs the Fourier "
+        "coefficients of the gait clock up to this harmonic, plus a feedback network of the whole observation "
+        "(needs sim.gait_clock_hz > 0); 0: one MLP"
+    )
+    gait_hidden: list[int] = Field(
+        default_factory=lambda: [128, 128, 128, 128],
+        description="hidden sizes of a gait + feedback actor's gait network (its feedback network uses hidden): the "
+        "gait is a kinked function of 3 commands, which depth fits far better than width",
+    )
     device: Literal["cpu", "cuda"] = "cpu"
     compile: bool = Field(False, description="torch.compile the collection policy")
     threads: int = Field(0, ge=0, description="torch intra-op threads during training (0 = leave as is)")

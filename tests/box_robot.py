@@ -39,11 +39,12 @@ def box_quadruped_urdf(path: Path) -> Path:
 
 
 def make_policy_run(folder: Path, urdf: Path | None = None, *, seed: int = 0, cfg: Config | None = None,
-                    gain: float = 100.0, observe: bool = True) -> Path:
+                    gain: float = 100.0, observe: bool = True, phase_harmonics: int = 0) -> Path:
     """What `t2r train` leaves in its folder (``policy.pt``, ``config.json``, ``metrics.json`` naming
     the robot) for an untrained network of the box robot (or ``urdf``). The output layer is scaled
     by ``gain`` (orthogonal init with gain 0.01 makes near-zero actions) so the robot moves; with
-    ``observe`` the normaliser gets statistics of real observations (count > 0, mean ≠ 0, var ≠ 1)."""
+    ``observe`` the normaliser gets statistics of real observations (count > 0, mean ≠ 0, var ≠ 1);
+    ``phase_harmonics`` > 0 makes the actor a gait + feedback network (both made non-zero here)."""
     from t2r.rl.checkpoint import save_policy
     from t2r.rl.ppo import build_actor_critic_from_meta, network_meta
     from t2r.sim.batched import BatchedLocomotionEnv
@@ -53,7 +54,8 @@ def make_policy_run(folder: Path, urdf: Path | None = None, *, seed: int = 0, cf
     cfg = cfg or Config()
     torch.manual_seed(seed)
     env = BatchedLocomotionEnv(urdf, cfg.sim, 4, seed=seed, nthreads=1)
-    meta = network_meta(PPOConfig(hidden=[16, 16]), env.core.obs_dim, int(env.action_spec.shape[-1]))
+    meta = network_meta(PPOConfig(hidden=[16, 16], phase_harmonics=phase_harmonics), env.core.obs_dim,
+                        int(env.action_spec.shape[-1]), env.clock_index, env.command_index)
     ac = build_actor_critic_from_meta(meta, env.action_spec)
     if observe:
         td = env.reset()
@@ -65,8 +67,13 @@ def make_policy_run(folder: Path, urdf: Path | None = None, *, seed: int = 0, cf
         ac.normalizer.update(torch.cat(obs) * 1.5 + 0.2)
     env.close()
     with torch.no_grad():
-        last = [m for m in ac.actor.modules() if isinstance(m, torch.nn.Linear)][-1]
-        last.weight.mul_(gain)
+        heads = [m for m in ac.actor.modules() if hasattr(m, "feedback")]
+        if heads:  # the gait network's output layer scaled, the feedback network's (zero at init) drawn
+            [m for m in heads[0].gait.modules() if isinstance(m, torch.nn.Linear)][-1].weight.mul_(gain)
+            [m for m in heads[0].feedback.modules() if isinstance(m, torch.nn.Linear)][-1].weight.normal_(0, 0.3)
+        else:
+            last = [m for m in ac.actor.modules() if isinstance(m, torch.nn.Linear)][-1]
+            last.weight.mul_(gain)
     save_policy(folder / "policy.pt", ac.actor.state_dict(), meta)
     (folder / "config.json").write_text(json.dumps(cfg.model_dump(mode="json")))
     (folder / "metrics.json").write_text(json.dumps({"robot": str(urdf)}))

@@ -163,3 +163,6 @@ def test_bench_learn_plumbing(peer_frog_urdf):
     assert set(summary["gait_prior"]["speeds"]) == {"x+", "x-", "y+", "y-", "yaw+", "yaw-"}
     assert summary["throughput"]["env_only_frames_per_s"] > 0 and 0 < summary["throughput"]["ratio"]
     assert summary["curve"] and "distance_m" in summary["trained"]
+    # the library preset's actor is the gait + feedback network, cloned on collected + command-augmented rows
+    assert summary["ppo"]["phase_harmonics"] == 2
+    assert summary["init"]["clone"]["samples"] == 2 * (1 + 2) * 250 * 8  # 2 DAgger rounds, 250 steps, 8 envs

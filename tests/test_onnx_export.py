@@ -59,6 +59,27 @@ def test_exported_onnx_equals_torch_policy(policy_run, tmp_path):
     assert side["output"]["shape"] == ["batch", 8] and len(side["default_joint_pos"]) == 8
 
 
+def test_phase_functioned_policy_exports_and_replays(tmp_path):
+    """A gait + feedback actor (both networks non-zero) loads, plays and exports like the MLP."""
+    import onnx
+
+    from t2r.config import Config
+    from t2r.rl.export_onnx import export_onnx, load_trained, onnx_actions, torch_actions
+    from t2r.rl.networks import GaitFeedbackHead
+
+    cfg = Config.model_validate({"sim": {"gait_clock_hz": 1.8}})
+    policy = make_policy_run(tmp_path / "run", cfg=cfg, gain=30.0, phase_harmonics=2)
+    tp = load_trained(policy)
+    assert any(isinstance(m, GaitFeedbackHead) for m in tp.actor.modules())
+    s = export_onnx(policy, tmp_path / "policy.onnx", steps=30)
+    assert s["max_abs_diff"] <= 1e-5 and s["observations_checked"] == 30
+    assert {"Sin", "Cos"}.isdisjoint({n.op_type for n in onnx.load(tmp_path / "policy.onnx").graph.node})
+    rng = np.random.default_rng(1)
+    obs = rng.normal(0, 2, (32, tp.obs_dim)).astype(np.float32)
+    np.testing.assert_allclose(onnx_actions(tmp_path / "policy.onnx", obs), torch_actions(tp.actor, obs),
+                               atol=1e-5, rtol=0)
+
+
 def test_bad_inputs_are_one_line_errors(policy_run, tmp_path):
     from t2r.rl.export_onnx import export_onnx, load_trained
 

@@ -5,7 +5,12 @@
 # straight ahead hold a yaw rate, as the command grid's episodes do (heading mode alone rarely asks for its
 # ±0.5 rad/s). The sideways and turning gaits a left/right symmetric robot found on one side only are given to the
 # other side too, mirrored (mirror_transfer; procedural frog: y- 0.02 -> 0.08 m/s, yaw- 0.58 -> 0.97 rad/s).
-# Measured in docs/experiments.md (v0.14, v0.15).
+# The actor is a gait network of the command and the clock plus a feedback network of the whole observation
+# (ppo.phase_harmonics; t2r.rl.networks): the teacher is a function of the command and the clock alone, which the
+# gait network fits on states the robot drives to as well (procedural frog, clone only: reachable 0.114 -> 0.090).
+# Measured in docs/experiments.md (v0.14, v0.15, v0.17).
+ppo:
+  phase_harmonics: 2
 sim:
   cmd_yaw_rate_fraction: 0.5
   gait_prior:

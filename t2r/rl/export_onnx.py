@@ -12,7 +12,8 @@ the simulated servos tracked and the measured joint positions.
 **Export** (:func:`export_onnx`): the deterministic policy as one ONNX graph
 ``observation (B, obs_dim) float32 → action (B, act_dim) float32`` with the observation normaliser
 folded in — ``clip((obs − mean)/√(var + eps), ±clip)`` as graph constants (the clip keeps it out of
-the first layer's weights) — then the MLP and the TanhNormal's deterministic action
+the first layer's weights) — then the MLP (for a gait + feedback actor, its two networks) and the
+TanhNormal's deterministic action
 ``mid + half·tanh(loc)`` over the action bounds. ``action`` is what the env takes: the joint target
 is ``sim.action_scale · action + default pose`` (+ the gait prior's offsets for a residual policy).
 The file is checked with onnxruntime against the torch actor on observations recorded by playing
@@ -238,10 +239,17 @@ def play_policy(tp: TrainedPolicy, command: np.ndarray, steps: int, *, seed: int
 
 # --------------------------------------------------------------------------- export
 def _actor_parts(actor: nn.Module) -> tuple[nn.Module, nn.Module, torch.Tensor, torch.Tensor]:
-    """(normaliser, MLP, action low, action high) of a :func:`~t2r.rl.networks.make_actor_critic` actor."""
+    """(normaliser, loc network after it, action low, action high) of a
+    :func:`~t2r.rl.networks.make_actor_critic` actor. The loc network is the MLP, or for a gait +
+    feedback actor its head (which reads the raw clock itself, so it comes back whole, with the
+    normaliser it holds)."""
+    from tensordict.nn import AddStateIndependentNormalScale
+
+    from t2r.rl.networks import GaitFeedbackHead
+
     body = None
     for m in actor.modules():
-        if isinstance(m, nn.Sequential) and len(m) == 3:
+        if isinstance(m, nn.Sequential) and len(m) in (2, 3) and isinstance(m[-1], AddStateIndependentNormalScale):
             body = m
             break
     kwargs = None
@@ -249,11 +257,30 @@ def _actor_parts(actor: nn.Module) -> tuple[nn.Module, nn.Module, torch.Tensor, 
         if getattr(m, "distribution_kwargs", None) and "low" in m.distribution_kwargs:
             kwargs = m.distribution_kwargs
             break
-    if body is None or kwargs is None:
+    if body is None or kwargs is None or (len(body) == 2 and not isinstance(body[0], GaitFeedbackHead)):
         raise InputError("export: the actor is not a t2r PPO actor (normaliser → MLP → scale, TanhNormal)")
     low = torch.as_tensor(kwargs["low"], dtype=torch.float32).reshape(-1)
     high = torch.as_tensor(kwargs["high"], dtype=torch.float32).reshape(-1)
+    if len(body) == 2:
+        return body[0].norm, body[0], low, high
     return body[0], body[1], low, high
+
+
+class FoldedNormalizer(nn.Module):
+    """A :class:`~t2r.rl.normalize.RunningMeanStd`'s transform with its statistics as constants."""
+
+    def __init__(self, norm: nn.Module) -> None:
+        super().__init__()
+        from t2r.rl.normalize import RunningMeanStd
+
+        self.active = isinstance(norm, RunningMeanStd) and float(norm.count) > 0
+        if self.active:
+            self.register_buffer("mean", norm.mean.to(torch.float32).clone())
+            self.register_buffer("std", (norm.var + norm.eps).sqrt().to(torch.float32).clone())
+            self.clip = float(norm.clip)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return ((x - self.mean) / self.std).clamp(-self.clip, self.clip) if self.active else x
 
 
 class DeterministicPolicy(nn.Module):
@@ -261,25 +288,20 @@ class DeterministicPolicy(nn.Module):
 
     def __init__(self, actor: nn.Module) -> None:
         super().__init__()
-        from t2r.rl.normalize import RunningMeanStd
+        from t2r.rl.networks import GaitFeedbackHead
 
-        norm, mlp, low, high = _actor_parts(actor)
-        self.mlp = mlp
-        self.normalize = isinstance(norm, RunningMeanStd) and float(norm.count) > 0
-        if self.normalize:
-            self.register_buffer("mean", norm.mean.to(torch.float32).clone())
-            self.register_buffer("std", (norm.var + norm.eps).sqrt().to(torch.float32).clone())
-            self.clip = float(norm.clip)
+        norm, loc, low, high = _actor_parts(actor)
+        folded = FoldedNormalizer(norm)
+        if isinstance(loc, GaitFeedbackHead):
+            self.loc: nn.Module = loc.with_norm(folded)
+        else:
+            self.loc = nn.Sequential(folded, loc)
         self.register_buffer("a_mid", (high + low) / 2)
         self.register_buffer("a_half", (high - low) / 2)
         self.lim = 1.0 - float(torch.finfo(torch.float32).resolution)  # torchrl's safe tanh bound
 
     def forward(self, observation: torch.Tensor) -> torch.Tensor:
-        x = observation
-        if self.normalize:
-            x = ((x - self.mean) / self.std).clamp(-self.clip, self.clip)
-        loc = self.mlp(x)
-        return torch.tanh(loc).clamp(-self.lim, self.lim) * self.a_half + self.a_mid
+        return torch.tanh(self.loc(observation)).clamp(-self.lim, self.lim) * self.a_half + self.a_mid
 
 
 def torch_actions(actor: nn.Module, observations: np.ndarray) -> np.ndarray:

@@ -16,6 +16,12 @@ visits, and the network is refitted on all the data so far, so it learns to reco
 mistakes instead of compounding them (a clone fitted to 0.05 rad can still walk a fraction of its
 expert's distance). The expert is a function of what the network observes (clock, command), the
 prior's steering included, so the network can represent it exactly.
+
+A gait + feedback actor (:mod:`t2r.rl.networks`) fits its gait network, a function of the command and
+the clock alone. One collection holds only as many commands as envs (a command lasts
+``sim.resampling_s``, longer than a collection), so every collected row also gets a copy with a fresh
+command from the training distribution and a random clock phase, labelled by the expert
+(:func:`command_augmented`): the gait network then sees ≈ as many commands as samples.
 """
 
 from __future__ import annotations
@@ -29,7 +35,7 @@ import torch
 from tensordict import TensorDict
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from t2r.rl.networks import ActorCritic
+from t2r.rl.networks import ActorCritic, GaitFeedbackHead, imitation_parameters
 from t2r.rl.normalize import RunningMeanStd
 
 
@@ -79,6 +85,29 @@ def collect_demonstrations(env, prior, steps: int, *, noise: float = 0.05, seed:
     return torch.cat(obs), torch.cat(acts)
 
 
+def command_augmented(env, prior, obs: torch.Tensor, *, seed: int = 0) -> tuple[torch.Tensor, torch.Tensor]:
+    """Copies of observations ``obs`` (B, obs_dim) of ``env`` with the command and the clock re-drawn — each
+    command from the env's training distribution (:func:`~t2r.sim.commands.sample_command`; a heading target
+    becomes the yaw rate heading mode would ask for, from a heading error within the draw's range), each
+    phase uniform — and the expert's actions for them."""
+    from t2r.sim.commands import heading_yaw_command, sample_command
+
+    core = env.core
+    rng = np.random.default_rng(seed)
+    cmd = np.stack([sample_command(rng, core.ranges) for _ in range(obs.shape[0])])
+    held = ~np.isnan(cmd[:, 3])
+    cmd[held, 2] = heading_yaw_command(cmd[held, 3], np.zeros(int(held.sum())), core.ranges)
+    phase = rng.uniform(0.0, 1.0, obs.shape[0])
+    out = obs.clone()
+    c, k = env.command_index, env.clock_index
+    out[:, c : c + 3] = torch.as_tensor(cmd[:, :3] * np.asarray(core.cfg.obs_commands), dtype=out.dtype)
+    out[:, k], out[:, k + 1] = (torch.as_tensor(np.sin(2 * np.pi * phase), dtype=out.dtype),
+                                torch.as_tensor(np.cos(2 * np.pi * phase), dtype=out.dtype))
+    expert = np.clip(prior.offsets(phase, cmd) / core.cfg.action_scale, -0.98 * core.cfg.action_clip,
+                     0.98 * core.cfg.action_clip)
+    return out, torch.as_tensor(expert, dtype=torch.float32)
+
+
 def collect_on_policy(env, ac: ActorCritic, prior, steps: int) -> tuple[torch.Tensor, torch.Tensor, float]:
     """(observations, expert actions, rms of the network's actions against the expert's, rad) over ``steps``
     control steps of every env of ``env``, driven by the network's deterministic action (a DAgger round)."""
@@ -102,10 +131,11 @@ def fit_actor(ac: ActorCritic, obs: torch.Tensor, actions: torch.Tensor, *, epoc
 
     The observation normaliser takes the statistics of ``normalizer_obs`` (default: ``obs``; the new
     samples only, when refitting on aggregated data) first (PPO's running update continues from them).
+    A gait + feedback actor fits its gait network only (:func:`~t2r.rl.networks.imitation_parameters`).
     """
     if isinstance(ac.normalizer, RunningMeanStd):
         ac.normalizer.update(obs if normalizer_obs is None else normalizer_obs)
-    params = [p for p in ac.actor.parameters() if p.requires_grad]
+    params = imitation_parameters(ac.actor)
     opt = torch.optim.Adam(params, lr=lr)
     gen = torch.Generator().manual_seed(seed)
     n = obs.shape[0]
@@ -132,13 +162,23 @@ def clone_gait(ac: ActorCritic, env, prior, *, steps: int, epochs: int = 30, noi
     """Collect demonstrations of ``prior`` on ``env`` and fit ``ac``'s actor to them (in place), then
     ``dagger_rounds`` DAgger rounds (the module doc)."""
     t0 = time.perf_counter()
-    obs, acts = collect_demonstrations(env, prior, steps, noise=noise, seed=seed)
-    mse = fit_actor(ac, obs, acts, epochs=epochs, lr=lr, batch=batch, seed=seed)
+    augment = any(isinstance(m, GaitFeedbackHead) for m in ac.actor.modules())
+
+    def with_copies(o: torch.Tensor, a: torch.Tensor, r: int) -> tuple[torch.Tensor, torch.Tensor]:
+        if not augment:
+            return o, a
+        o2, a2 = command_augmented(env, prior, o, seed=seed + 1000 + r)
+        return torch.cat([o, o2]), torch.cat([a, a2])
+
+    real, acts = collect_demonstrations(env, prior, steps, noise=noise, seed=seed)
+    obs, acts = with_copies(real, acts, 0)
+    mse = fit_actor(ac, obs, acts, epochs=epochs, lr=lr, batch=batch, seed=seed, normalizer_obs=real)
     own_rms = []
     for r in range(dagger_rounds):
         new_obs, new_acts, rms = collect_on_policy(env, ac, prior, steps)
         own_rms.append(round(rms, 4))
-        obs, acts = torch.cat([obs, new_obs]), torch.cat([acts, new_acts])
+        more_obs, more_acts = with_copies(new_obs, new_acts, r + 1)
+        obs, acts = torch.cat([obs, more_obs]), torch.cat([acts, more_acts])
         mse = fit_actor(ac, obs, acts, epochs=epochs, lr=lr, batch=batch, seed=seed + 1 + r, normalizer_obs=new_obs)
     scale = env.core.cfg.action_scale
     return CloneReport(samples=int(obs.shape[0]), epochs=epochs, mse_action=mse,

@@ -5,6 +5,16 @@ state-independent log-std (:class:`tensordict.nn.AddStateIndependentNormalScale`
 :class:`torchrl.modules.TanhNormal` bounded by the action spec. Critic: the *same* normaliser
 instance → MLP → ``state_value``. The paper's networks are ELU MLPs of [512, 256, 128]
 (``paper`` preset); smaller presets size them for a CPU.
+
+With ``phase_harmonics`` K > 0 the actor is a **gait network plus a feedback network**, one
+module that alone outputs the joint targets: ``loc = Σ_b basis_b(φ) · G(command)_b + F(observation)``.
+G, an MLP of the (normalised) command only, outputs 2K + 1 coefficient vectors weighted by the gait
+clock's Fourier basis 1, sin kφ, cos kφ (k ≤ K) — a phase-functioned network (Holden et al. 2017)
+whose gait is a smooth function of the command, so a cloned periodic teacher that depends on the
+command and the clock alone is fitted there exactly, whatever states the robot drives to. F, an MLP
+of the whole observation with a zero output layer, is the state feedback that PPO learns on top
+(as the policy modulating a trajectory generator of Iscen et al. 2018, here with the generator a
+network too). Cloning fits G only (:func:`imitation_parameters`).
 """
 
 from __future__ import annotations
@@ -38,6 +48,55 @@ class ActorCritic:
     obs_key: str = "observation"
 
 
+class GaitFeedbackHead(nn.Module):
+    """observation → ``loc`` = Σ_b basis_b(φ) · gait(command)_b + feedback(observation) (the module doc).
+
+    ``basis`` = (1, sin φ, cos φ, sin 2φ, cos 2φ, …) up to ``harmonics``, built from the raw clock
+    (sin φ, cos φ) at ``clock_index`` of the observation by the angle-addition recurrence; the gait
+    MLP reads the 3 normalised commands at ``command_index``, the feedback MLP the whole normalised
+    observation.
+    """
+
+    def __init__(self, norm: nn.Module, gait: nn.Module, feedback: nn.Module, act_dim: int, harmonics: int,
+                 clock_index: int, command_index: int) -> None:
+        super().__init__()
+        self.norm, self.gait, self.feedback = norm, gait, feedback
+        self.act_dim, self.harmonics = int(act_dim), int(harmonics)
+        self.clock_index, self.command_index = int(clock_index), int(command_index)
+
+    def with_norm(self, norm: nn.Module) -> GaitFeedbackHead:
+        """The same head (shared MLPs) behind another normaliser (e.g. one folded to constants)."""
+        return GaitFeedbackHead(norm, self.gait, self.feedback, self.act_dim, self.harmonics,
+                                   self.clock_index, self.command_index)
+
+    def basis(self, observation: torch.Tensor) -> torch.Tensor:
+        """(…, 2K + 1) Fourier basis of the clock phase."""
+        s1 = observation[..., self.clock_index : self.clock_index + 1]
+        c1 = observation[..., self.clock_index + 1 : self.clock_index + 2]
+        parts, s, c = [torch.ones_like(s1), s1, c1], s1, c1
+        for _ in range(self.harmonics - 1):
+            s, c = s * c1 + c * s1, c * c1 - s * s1
+            parts += [s, c]
+        return torch.cat(parts, dim=-1)
+
+    def gait_loc(self, observation: torch.Tensor) -> torch.Tensor:
+        """The gait network's part of ``loc``: a function of the command and the clock only."""
+        x = self.norm(observation)
+        coef = self.gait(x[..., self.command_index : self.command_index + 3])
+        coef = coef.unflatten(-1, (2 * self.harmonics + 1, self.act_dim))
+        return (self.basis(observation).unsqueeze(-1) * coef).sum(-2)
+
+    def forward(self, observation: torch.Tensor) -> torch.Tensor:
+        return self.gait_loc(observation) + self.feedback(self.norm(observation))
+
+
+def imitation_parameters(actor: nn.Module) -> list[nn.Parameter]:
+    """The actor's parameters that behaviour cloning fits: all, except a gait + feedback actor's feedback
+    network (it stays at zero output, so the clone is a function of the command and clock alone)."""
+    skip = {id(p) for m in actor.modules() if isinstance(m, GaitFeedbackHead) for p in m.feedback.parameters()}
+    return [p for p in actor.parameters() if p.requires_grad and id(p) not in skip]
+
+
 def _mlp(in_dim: int, out_dim: int, hidden: list[int], activation: str) -> MLP:
     if activation not in ACTIVATIONS:
         raise InputError(f"ppo.activation {activation!r}: unknown; choose one of {sorted(ACTIVATIONS)}")
@@ -64,24 +123,43 @@ def make_actor_critic(
     obs_clip: float = 10.0,
     init_log_std: float = 0.0,
     obs_key: str = "observation",
+    phase_harmonics: int = 0,
+    gait_hidden: list[int] | None = None,
+    clock_index: int | None = None,
+    command_index: int | None = None,
 ) -> ActorCritic:
     """Build the actor (TanhNormal over the action spec's bounds) and critic for ``obs_dim`` inputs.
 
     ``action_spec`` is the env's (bounded) action spec; its last dimension is the action size and
-    its ``space.low/high`` the tanh bounds (unbounded specs get ±1). Must be called after
-    ``torch.manual_seed`` for reproducible initial weights.
+    its ``space.low/high`` the tanh bounds (unbounded specs get ±1). ``phase_harmonics`` > 0 makes
+    the actor a gait + feedback network on the clock at ``clock_index`` and the commands at
+    ``command_index`` (the module doc), its gait network of ``gait_hidden`` (default ``hidden``).
+    Must be called after ``torch.manual_seed`` for reproducible initial weights.
     """
     if obs_dim < 1:
         raise InputError(f"observation size {obs_dim}: the env must emit a flat, non-empty '{obs_key}'")
     act_dim = int(action_spec.shape[-1])
     norm: nn.Module = RunningMeanStd((obs_dim,), clip=obs_clip) if obs_norm else nn.Identity()
 
-    actor_mlp = _mlp(obs_dim, act_dim, hidden, activation)
-    _init_orthogonal(actor_mlp, last_gain=0.01)
     scale = AddStateIndependentNormalScale(act_dim, scale_mapping="exp", init_value=float(init_log_std))
-    actor_body = TensorDictModule(
-        nn.Sequential(norm, actor_mlp, scale), in_keys=[obs_key], out_keys=["loc", "scale"]
-    )
+    if phase_harmonics > 0:
+        if clock_index is None or not 0 <= clock_index <= obs_dim - 2:
+            raise InputError(f"ppo.phase_harmonics {phase_harmonics}: the env has no gait clock in its observation "
+                             "(set sim.gait_clock_hz > 0, or ppo.phase_harmonics=0)")
+        if command_index is None or not 0 <= command_index <= obs_dim - 3:
+            raise InputError(f"ppo.phase_harmonics {phase_harmonics}: the env has no command in its observation "
+                             "(a locomotion env; or ppo.phase_harmonics=0)")
+        gait = _mlp(3, act_dim * (2 * phase_harmonics + 1), list(gait_hidden or hidden), activation)
+        _init_orthogonal(gait, last_gain=0.01)
+        feedback = _mlp(obs_dim, act_dim, hidden, activation)
+        _init_orthogonal(feedback, last_gain=0.0)
+        head = GaitFeedbackHead(norm, gait, feedback, act_dim, phase_harmonics, clock_index, command_index)
+        loc_net: nn.Module = nn.Sequential(head)
+    else:
+        actor_mlp = _mlp(obs_dim, act_dim, hidden, activation)
+        _init_orthogonal(actor_mlp, last_gain=0.01)
+        loc_net = nn.Sequential(norm, actor_mlp)
+    actor_body = TensorDictModule(nn.Sequential(*loc_net, scale), in_keys=[obs_key], out_keys=["loc", "scale"])
     space = getattr(action_spec, "space", None)
     low = getattr(space, "low", None)
     high = getattr(space, "high", None)

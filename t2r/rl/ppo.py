@@ -163,8 +163,13 @@ def seed_everything(seed: int, env: EnvBase | None = None) -> None:
         env.set_seed(seed)
 
 
-def network_meta(cfg: PPOConfig, obs_dim: int, act_dim: int) -> dict[str, Any]:
-    """What :func:`build_actor_critic_from_meta` needs to rebuild the networks of a policy file."""
+def network_meta(cfg: PPOConfig, obs_dim: int, act_dim: int, clock_index: int | None = None,
+                 command_index: int | None = None) -> dict[str, Any]:
+    """What :func:`build_actor_critic_from_meta` needs to rebuild the networks of a policy file
+    (``clock_index``/``command_index``: where the env's gait clock and commands sit in the observation,
+    for a gait + feedback actor)."""
+    phase = ({"phase_harmonics": cfg.phase_harmonics, "gait_hidden": list(cfg.gait_hidden), "clock_index": clock_index,
+              "command_index": command_index} if cfg.phase_harmonics else {})
     return {
         "obs_dim": obs_dim,
         "act_dim": act_dim,
@@ -174,6 +179,7 @@ def network_meta(cfg: PPOConfig, obs_dim: int, act_dim: int) -> dict[str, Any]:
         "obs_norm": cfg.obs_norm,
         "obs_clip": cfg.obs_clip,
         "init_log_std": cfg.init_log_std,
+        **phase,
     }
 
 
@@ -188,6 +194,10 @@ def build_actor_critic_from_meta(meta: dict[str, Any], action_spec) -> ActorCrit
         obs_norm=meta["obs_norm"],
         obs_clip=meta["obs_clip"],
         init_log_std=meta["init_log_std"],
+        phase_harmonics=int(meta.get("phase_harmonics", 0)),
+        gait_hidden=meta.get("gait_hidden"),
+        clock_index=meta.get("clock_index"),
+        command_index=meta.get("command_index"),
     )
 
 
@@ -278,7 +288,8 @@ class PPOTrainer:
         # networks, built from the same meta the policy file stores, so a saved policy always rebuilds exactly
         obs_dim = int(self.env.observation_spec[OBS_KEY].shape[-1])
         act_dim = int(self.env.action_spec.shape[-1])
-        self.meta = network_meta(cfg, obs_dim, act_dim)
+        self.meta = network_meta(cfg, obs_dim, act_dim, getattr(self.env, "clock_index", None),
+                                 getattr(self.env, "command_index", None))
         self.ac = build_actor_critic_from_meta(self.meta, self.env.action_spec)
         ckpt = load_checkpoint(resume_from) if resume_from is not None else None
         if ckpt is not None:

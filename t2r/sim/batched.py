@@ -108,6 +108,16 @@ class BatchedLocomotionEnv(EnvBase):
         self._pending_restore: dict[str, np.ndarray] | None = None
         self._make_specs()
 
+    @property
+    def clock_index(self) -> int | None:
+        """Index of the gait clock's sin in the observation (cos follows), or None without a clock."""
+        return self.core.clock_index
+
+    @property
+    def command_index(self) -> int:
+        """Index of the first of the 3 commands (vx, vy, yaw rate) in the observation."""
+        return self.core.command_index
+
     # ------------------------------------------------------------------ specs
     def _make_specs(self) -> None:
         n, nu, dt = self.n, self.model.nu, self._dtype

@@ -20,7 +20,8 @@ from t2r.robot.model import SceneIndex
 from t2r.robot.servo import ServoSpec, net_torque, setpoint_ramp
 from t2r.sim.gait_prior import GaitPrior
 from t2r.sim.commands import CommandRanges, CommandState
-from t2r.sim.observations import BaseState, clock_features, compute_observation, policy_obs_dim
+from t2r.sim.observations import (BaseState, clock_features, compute_observation, obs_dim, policy_obs_dim,
+                                  term_index)
 from t2r.sim.rewards import REWARD_TERMS, RewardContext, compute_rewards, reward_terms
 
 #: spawn_fn(env_index, rng) -> (x, y, ground_z) in m; the default spawns at the origin.
@@ -74,6 +75,9 @@ class LocomotionCore:
         j, f = index.n_joints, len(index.foot_sensor)
         self.obs_dim = policy_obs_dim(j, cfg, gait_prior)
         self.clock_hz = float(cfg.gait_clock_hz)
+        #: where the gait clock's (sin, cos) sit in the observation (None without a clock)
+        self.clock_index = obs_dim(j) if self.clock_hz > 0 else None
+        self.command_index = term_index("commands", j)  # the 3 commands (vx, vy, yaw rate), scaled
         if gait_prior is not None:
             if gait_prior.n_joints != index.n_joints:
                 raise ValueError(f"gait prior has {gait_prior.n_joints} joints, the robot {index.n_joints}")

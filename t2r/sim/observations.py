@@ -107,6 +107,16 @@ OBS_TERMS: dict[str, tuple[ObsFn, int]] = {
 }
 
 
+def term_index(name: str, n_joints: int) -> int:
+    """Where observation term ``name`` starts in the observation vector."""
+    start = 0
+    for term, (_, width) in OBS_TERMS.items():
+        if term == name:
+            return start
+        start += n_joints if width < 0 else width
+    raise KeyError(name)
+
+
 def obs_dim(n_joints: int) -> int:
     """Length of the observation vector for a robot with ``n_joints`` actuated joints."""
     return sum(n_joints if w < 0 else w for _, w in OBS_TERMS.values())
