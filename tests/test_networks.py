@@ -141,6 +141,29 @@ def test_command_augmented_rows_carry_fresh_commands_and_their_expert_labels(tmp
     env.close()
 
 
+def test_command_augmented_rows_carry_the_blend_weights_of_their_new_command(tmp_path):
+    """With the prior's blend weights in the observation (after the clock), a copy's weights are the ones the env
+    shows for the copy's command, not the collected row's."""
+    import numpy as np
+
+    from box_robot import box_quadruped_urdf
+    from t2r.config import SimConfig
+    from t2r.rl.imitation import collect_demonstrations, command_augmented
+    from t2r.sim.batched import BatchedLocomotionEnv
+
+    sim = SimConfig(gait_clock_hz=1.5, episode_s=2.0, gait_prior={"observe_weights": True})
+    prior = _two_gait_prior()
+    env = BatchedLocomotionEnv(box_quadruped_urdf(tmp_path / "box.urdf"), sim, 4, seed=0, nthreads=1, gait_prior=prior)
+    obs, _ = collect_demonstrations(env, prior, 10)
+    c, k = env.command_index, env.clock_index
+    assert obs.shape[1] == k + 2 + len(prior.patterns)  # clock, then one weight per gait
+    aug, _ = command_augmented(env, prior, obs, seed=1)
+    cmd = aug[:, c : c + 3].numpy().astype(np.float64) / np.asarray(sim.obs_commands)
+    np.testing.assert_allclose(aug[:, k + 2 :].numpy(), prior.weights(cmd), atol=1e-5)
+    assert not torch.allclose(aug[:, k + 2 :], obs[:, k + 2 :])
+    env.close()
+
+
 def test_cloning_a_gait_feedback_actor_fits_the_gait_on_augmented_commands(tmp_path):
     from box_robot import box_quadruped_urdf
     from t2r.config import PPOConfig, SimConfig

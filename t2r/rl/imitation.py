@@ -20,7 +20,7 @@ prior's steering included, so the network can represent it exactly.
 A gait + feedback actor (:mod:`t2r.rl.networks`) fits its gait network, a function of the command and
 the clock alone. One collection holds only as many commands as envs (a command lasts
 ``sim.resampling_s``, longer than a collection), so every collected row also gets a copy with a fresh
-command from the training distribution and a random clock phase, labelled by the expert
+command from the training distribution and a random clock, labelled by the expert
 (:func:`command_augmented`): the gait network then sees ≈ as many commands as samples.
 """
 
@@ -58,10 +58,13 @@ class CloneReport:
                 "dagger_rms_rad": list(self.dagger_rms_rad)}
 
 
-def expert_actions(env, prior) -> np.ndarray:
-    """The prior's joint offsets for the env's current clock phases and commands, as actions (N, nu)."""
+def expert_actions(env, prior, steps: np.ndarray | None = None, cmd: np.ndarray | None = None) -> np.ndarray:
+    """The prior's joint offsets as actions (N, nu), at the env's clock after ``steps`` control steps and commands
+    ``cmd`` (default: the env's current ones)."""
     core = env.core
-    offsets = prior.offsets(core.gait_phase(core.episode_step), core.commands.cmd)
+    steps = core.episode_step if steps is None else steps
+    cmd = core.commands.cmd if cmd is None else cmd
+    offsets = prior.offsets(core.gait_phase(steps), cmd)
     return np.clip(offsets / core.cfg.action_scale, -0.98 * core.cfg.action_clip, 0.98 * core.cfg.action_clip)
 
 
@@ -88,8 +91,9 @@ def collect_demonstrations(env, prior, steps: int, *, noise: float = 0.05, seed:
 def command_augmented(env, prior, obs: torch.Tensor, *, seed: int = 0) -> tuple[torch.Tensor, torch.Tensor]:
     """Copies of observations ``obs`` (B, obs_dim) of ``env`` with the command and the clock re-drawn — each
     command from the env's training distribution (:func:`~t2r.sim.commands.sample_command`; a heading target
-    becomes the yaw rate heading mode would ask for, from a heading error within the draw's range), each
-    phase uniform — and the expert's actions for them."""
+    becomes the yaw rate heading mode would ask for, from a heading error within the draw's range), each clock
+    at a uniform step of an episode, the columns after the clock (the prior's blend weights) recomputed by the
+    env for them — and the expert's actions for them."""
     from t2r.sim.commands import heading_yaw_command, sample_command
 
     core = env.core
@@ -97,15 +101,12 @@ def command_augmented(env, prior, obs: torch.Tensor, *, seed: int = 0) -> tuple[
     cmd = np.stack([sample_command(rng, core.ranges) for _ in range(obs.shape[0])])
     held = ~np.isnan(cmd[:, 3])
     cmd[held, 2] = heading_yaw_command(cmd[held, 3], np.zeros(int(held.sum())), core.ranges)
-    phase = rng.uniform(0.0, 1.0, obs.shape[0])
+    steps = rng.integers(0, core.max_steps, obs.shape[0])
     out = obs.clone()
     c, k = env.command_index, env.clock_index
     out[:, c : c + 3] = torch.as_tensor(cmd[:, :3] * np.asarray(core.cfg.obs_commands), dtype=out.dtype)
-    out[:, k], out[:, k + 1] = (torch.as_tensor(np.sin(2 * np.pi * phase), dtype=out.dtype),
-                                torch.as_tensor(np.cos(2 * np.pi * phase), dtype=out.dtype))
-    expert = np.clip(prior.offsets(phase, cmd) / core.cfg.action_scale, -0.98 * core.cfg.action_clip,
-                     0.98 * core.cfg.action_clip)
-    return out, torch.as_tensor(expert, dtype=torch.float32)
+    out[:, k:] = torch.as_tensor(core.extra_features(steps, cmd), dtype=out.dtype)
+    return out, torch.as_tensor(expert_actions(env, prior, steps, cmd), dtype=torch.float32)
 
 
 def collect_on_policy(env, ac: ActorCritic, prior, steps: int) -> tuple[torch.Tensor, torch.Tensor, float]:

@@ -142,14 +142,20 @@ class LocomotionCore:
         """Gait-clock phase (cycles) after ``steps`` control steps of an episode."""
         return self.clock_hz * self.control_dt * np.asarray(steps, dtype=np.float64)
 
-    def _with_extras(self, obs: np.ndarray, steps: np.ndarray, cmd: np.ndarray) -> np.ndarray:
-        """Append the gait clock and (``gait_prior.observe_weights``) the prior's blend weights."""
-        parts = [obs]
+    def extra_features(self, steps: np.ndarray, cmd: np.ndarray) -> np.ndarray:
+        """The observation's columns after the base terms (from ``clock_index`` on): the gait clock at
+        ``steps`` and (``gait_prior.observe_weights``) the prior's blend weights for commands ``cmd``."""
+        parts = [np.zeros((len(cmd), 0))]
         if self.clock_hz > 0:
             parts.append(clock_features(self.gait_phase(steps)))
         if self.gait_prior is not None and self.cfg.gait_prior.observe_weights:
             parts.append(self.gait_prior.weights(cmd))
-        return np.concatenate(parts, axis=1) if len(parts) > 1 else obs
+        return np.concatenate(parts, axis=1)
+
+    def _with_extras(self, obs: np.ndarray, steps: np.ndarray, cmd: np.ndarray) -> np.ndarray:
+        """Append :meth:`extra_features` to the base observation."""
+        extras = self.extra_features(steps, cmd)
+        return np.concatenate([obs, extras], axis=1) if extras.shape[1] else obs
 
     # ------------------------------------------------------------------ step
     def controls(self, actions: np.ndarray) -> np.ndarray:
