@@ -81,3 +81,21 @@ def test_cli_corrupt_file_leaves_nothing(tmp_path):
     assert proc.returncode == 2 and "broken.stl" in proc.stderr
     assert "Traceback" not in proc.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["broken.stl"]
+
+
+def test_t2r_robot_on_a_candidate_builds_the_pipelines_robot(tmp_path):
+    """`t2r robot CANDIDATE` orients the mesh (its default) and the pipeline's robot stage does not (candidates are
+    written oriented); orientation is idempotent, so both build the same robot, file for file."""
+    from t2r.geometry.candidates import build_from_candidates
+
+    cfg = load_config(["smoke"], overrides=["text2mesh.candidates=1", "geometry.variants=1"])
+    run = generate_candidates("frog", cfg.text2mesh, tmp_path / "mesh", render=False)
+    candidate = run.candidates[0].path
+    build_from_candidates([candidate], cfg.geometry, tmp_path / "pipeline", render=False)
+    proc = t2r("robot", str(candidate), "-o", str(tmp_path / "cli"), "-p", "smoke", "--variants", "1", "--no-pictures")
+    assert proc.returncode == 0, proc.stderr
+    files = lambda root: {p.relative_to(root): p.read_bytes() for p in sorted(root.rglob("*"))  # noqa: E731
+                          if p.is_file() and p.suffix in (".urdf", ".stl", ".obj")}
+    pipeline, cli = files(tmp_path / "pipeline"), files(tmp_path / "cli")
+    assert any(p.suffix == ".urdf" for p in pipeline) and any(p.suffix != ".urdf" for p in pipeline)
+    assert cli == pipeline

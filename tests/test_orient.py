@@ -169,3 +169,27 @@ def test_rotated_frog_and_dog_come_back(cfg, make, seed):
     assert _angle_deg(total.T @ E[1], ref.T @ E[1]) < 6
     _, report = screen(out, cfg)
     assert report.passed, report.reasons
+
+
+def test_snap_to_axes_rounds_only_numerical_noise():
+    from t2r.text2mesh.orient import AXIS_SNAP, snap_to_axes
+
+    noise = Rotation.from_rotvec([1e-8, -2e-9, 5e-9]).as_matrix()
+    assert np.array_equal(snap_to_axes(noise), E)
+    quarter = Rotation.from_euler("x", 90, degrees=True).as_matrix() @ noise  # a y-up file's turn, with noise
+    snapped = snap_to_axes(quarter)
+    assert set(np.unique(snapped)) <= {-1.0, 0.0, 1.0} and np.allclose(snapped, quarter, atol=1e-7)
+    tilt = Rotation.from_rotvec([10 * AXIS_SNAP, 0, 0]).as_matrix()  # a real tilt is kept
+    np.testing.assert_array_equal(snap_to_axes(tilt), tilt)
+
+
+@pytest.mark.parametrize("make", [frog_creature, sprawled_creature], ids=["frog", "sprawled"])
+def test_orientation_is_idempotent_so_a_candidate_builds_the_pipelines_robot(cfg, make):
+    """A candidate (normalise_orientation's output) oriented again is left as it is: ``t2r robot CANDIDATE``
+    (which orients) then builds the robot the pipeline builds from the same file (which does not)."""
+    from t2r.geometry.normalise import orient
+
+    once, _ = normalise_orientation(_rotated(make(), Rotation.random(random_state=3).as_matrix()), cfg)
+    again, rot = orient(once, cfg)
+    np.testing.assert_array_equal(rot, E)
+    assert again is once

@@ -31,12 +31,17 @@ class NormaliseReport:
 
 def orient(mesh: trimesh.Trimesh, orient_cfg=None) -> tuple[trimesh.Trimesh, np.ndarray]:
     """Orient z-up / x-forward / legs along ±y with :func:`t2r.text2mesh.orient.normalise_orientation`;
-    returns ``(mesh, R)``."""
+    returns ``(mesh, R)``.
+
+    A mesh already in that frame (R the identity, e.g. a ``t2r mesh`` candidate) comes back unchanged:
+    :func:`normalise_mesh` places it, so ``t2r robot CANDIDATE`` builds the robot the pipeline builds.
+    """
     from t2r.config import ScreeningConfig
     from t2r.text2mesh.orient import normalise_orientation
 
     out, rot = normalise_orientation(mesh, orient_cfg or ScreeningConfig())
-    return out, np.asarray(rot, dtype=float)[:3, :3]
+    rot = np.asarray(rot, dtype=float)[:3, :3]
+    return (mesh, rot) if np.array_equal(rot, np.eye(3)) else (out, rot)
 
 
 def normalise_mesh(

@@ -420,6 +420,7 @@ def analyse_orientation(mesh: trimesh.Trimesh, cfg: ScreeningConfig) -> dict[str
         flip = rotation[0, 0] < 0
     if flip:
         rotation = np.diag([-1.0, -1.0, 1.0]) @ rotation
+    rotation = snap_to_axes(rotation)
     return {
         "rotation": rotation,
         "centroid": centroid,
@@ -434,6 +435,27 @@ def analyse_orientation(mesh: trimesh.Trimesh, cfg: ScreeningConfig) -> dict[str
         "forward_overhang": overhang,
         "forward_raised": raised,
     }
+
+
+#: a rotation this close (largest entry difference, ≈ rad) to a signed axis permutation is that permutation
+AXIS_SNAP = 1e-3
+
+
+def snap_to_axes(rotation: np.ndarray, tol: float = AXIS_SNAP) -> np.ndarray:
+    """``rotation`` rounded to the proper signed axis permutation (identity, a quarter or half turn about
+    the axes) it is within ``tol`` of, else unchanged.
+
+    A mesh already in the creature frame (a candidate this module wrote) comes back with a rotation of
+    numerical noise (≈ 1e-8 rad from the principal axes and the yaw refinement); snapped, it is the exact
+    identity, and :func:`t2r.geometry.normalise.orient` leaves such a mesh as it is (``t2r robot CANDIDATE``
+    then builds the robot the pipeline builds from it, file for file).
+    """
+    rot = np.asarray(rotation, dtype=float)
+    axes = np.round(rot)
+    is_perm = (np.abs(axes).sum(axis=0) == 1).all() and (np.abs(axes).sum(axis=1) == 1).all()
+    if is_perm and np.linalg.det(axes) > 0 and np.abs(rot - axes).max() <= tol:
+        return axes
+    return rot
 
 
 def _centre(mesh: trimesh.Trimesh) -> np.ndarray:
