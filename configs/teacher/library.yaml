@@ -7,9 +7,9 @@
 # other side too, mirrored (mirror_transfer; procedural frog: y- 0.02 -> 0.08 m/s, yaw- 0.58 -> 0.97 rad/s).
 # The actor is a gait network of the command and the clock plus a feedback network of the whole observation
 # (ppo.phase_harmonics; t2r.rl.networks): the teacher is a function of the command and the clock alone, which the
-# gait network fits on states the robot drives to as well (procedural frog, reachable 0.114-0.123 -> 0.088-0.096 with
-# sim.cmd_lattice_fraction=0.5; peer frog: PPO brings the clone from 3.5 to 6.1-7.3 m on 3 seeds of 4).
-# Measured in docs/experiments.md (v0.14, v0.15, v0.17).
+# gait network fits on states the robot drives to as well (procedural frog, reachable 0.114-0.123 -> 0.088-0.099 with
+# sim.cmd_lattice_fraction=0.5; peer frog: PPO takes the clone from 2.8-3.5 to 3.5-5.3 m, drift 0.9-2.4 m).
+# Measured in docs/experiments.md (v0.14, v0.15, v0.17, v0.17.1).
 ppo:
   phase_harmonics: 2
 sim:
