@@ -442,8 +442,9 @@ AXIS_SNAP = 1e-3
 
 
 def snap_to_axes(rotation: np.ndarray, tol: float = AXIS_SNAP) -> np.ndarray:
-    """``rotation`` rounded to the proper signed axis permutation (identity, a quarter or half turn about
-    the axes) it is within ``tol`` of, else unchanged.
+    """The proper rotation ``rotation`` rounded to the signed axis permutation (identity, a quarter or half
+    turn about the axes) it is within ``tol`` of, else unchanged. (Entries in {−1, 0, 1} that close to a
+    rotation can only form a rotation: orthogonality and det = +1 need no separate check.)
 
     A mesh already in the creature frame (a candidate this module wrote) comes back with a rotation of
     numerical noise (≈ 1e-8 rad from the principal axes and the yaw refinement); snapped, it is the exact
@@ -452,10 +453,7 @@ def snap_to_axes(rotation: np.ndarray, tol: float = AXIS_SNAP) -> np.ndarray:
     """
     rot = np.asarray(rotation, dtype=float)
     axes = np.round(rot)
-    is_perm = (np.abs(axes).sum(axis=0) == 1).all() and (np.abs(axes).sum(axis=1) == 1).all()
-    if is_perm and np.linalg.det(axes) > 0 and np.abs(rot - axes).max() <= tol:
-        return axes
-    return rot
+    return axes if np.abs(rot - axes).max() <= tol else rot
 
 
 def _centre(mesh: trimesh.Trimesh) -> np.ndarray:
