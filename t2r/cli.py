@@ -55,7 +55,7 @@ def _root(
 
 
 # ----------------------------------------------------------------------------- common options
-PresetOpt = Annotated[Optional[list[str]], typer.Option("--preset", "-p", help="preset name (repeatable): smoke|quick|paper, general|velocity|energy, library (after quick), ...")]
+PresetOpt = Annotated[Optional[list[str]], typer.Option("--preset", "-p", help="preset name (repeatable): smoke|quick|paper, general|velocity|energy, library (after quick), gated, ...")]
 ConfigOpt = Annotated[Optional[Path], typer.Option("--config", "-c", help="YAML config file")]
 SetOpt = Annotated[Optional[list[str]], typer.Option("--set", "-s", help="dotted override KEY=VALUE (repeatable), e.g. ppo.lr=1e-3")]
 ShowOpt = Annotated[bool, typer.Option("--show-config", help="print the fully resolved config and exit")]

@@ -265,14 +265,22 @@ class MovingTerm(RewardTerm):
     min_command: float = Field(0.1, ge=0, description="the term is 0 while ‖cmd_xy‖ ≤ this, m/s")
 
 
-class TrackingLinVelTerm(RewardTerm):
+class GatedTerm(RewardTerm):
+    """A reward that may be paid only in proportion to progress along the commanded path (``gated``)."""
+
+    gated: bool = Field(False, description="× clip(progress along the commanded path / commanded speed, 0, 1) while "
+                        "‖cmd_xy‖ > gate_min_command: a robot that stands on a walking command earns nothing from it")
+    gate_min_command: float = Field(0.1, ge=0, description="m/s; at or below it the command does not move and the gate is 1")
+
+
+class TrackingLinVelTerm(GatedTerm):
     """exp(−‖v*_xy − v_xy‖² / sigma)."""
 
     weight: float = 1.0
     sigma: float = Field(0.25, gt=0, description="(m/s)²; the official 0.25 is for 1 m/s commands")
 
 
-class TrackingAngVelTerm(RewardTerm):
+class TrackingAngVelTerm(GatedTerm):
     """exp(−(ω*_z − ω_z)² / sigma)."""
 
     weight: float = 0.5
@@ -352,14 +360,14 @@ class LinVelPathProgressTerm(MovingTerm):
     away costs)."""
 
 
-class HeadingHoldTerm(RewardTerm):
+class HeadingHoldTerm(GatedTerm):
     """exp(−|heading error| / scale_rad) in heading mode: heading_error's price as a reward that
     never drives the clipped total to 0."""
 
     scale_rad: float = Field(0.25, gt=0, description="e-folding heading error, rad")
 
 
-class LinVelPathStraightTerm(MovingTerm):
+class LinVelPathStraightTerm(MovingTerm, GatedTerm):
     """exp(−lin_vel_path_cross's fraction / scale) while moving: the drift price as a reward that
     never drives the clipped total to 0."""
 
@@ -463,6 +471,16 @@ class GaitPriorConfig(Section):
         default_factory=lambda: [[-0.3, -0.15, 0.0, 0.15, 0.3], [-0.15, 0.0, 0.15], [-0.5, -0.2, 0.0, 0.2, 0.5]],
         description="library_lookup lattice: increasing node values of the vx (m/s), vy (m/s) and yaw-rate (rad/s) "
         "axes (the reachable grid's, and yaw ±0.2 for the small turns that hold a heading)")
+    node_search: bool = Field(False, description="library_lookup lattice: search a gait for each lattice node whose "
+                              "library entry misses its command by more than node_search_tol (t2r.sim.node_search)")
+    node_search_nodes: int = Field(24, ge=1, description="node search: at most this many nodes, the worst served first")
+    node_search_population: int = Field(32, ge=4, description="node search: candidates per node and round")
+    node_search_rounds: int = Field(4, ge=1, description="node search: rounds of episode_s before the validation")
+    node_search_tol: float = Field(0.05, ge=0, description="node search: a node whose entry's error (m/s, yaw rate × "
+                                   "node_search_lever_m, spread included) exceeds this is searched")
+    node_search_lever_m: float = Field(1.0, ge=0, description="node search: metres per rad/s of yaw-rate error (the "
+                                       "library's lever_m, 0.25 m, lets a walking node take a gait that turns "
+                                       "0.26 rad/s off its command)")
     restart_below_score: float = Field(0.0, ge=0, description="when the restart_on pattern's validation score (m/s: its "
                                        "speed less the drift price) is below this, search again with restart_episode_s "
                                        "episodes and keep, per direction, the better validated pattern of the two "

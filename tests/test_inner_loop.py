@@ -48,6 +48,18 @@ def test_improvement_goal_compares_with_the_open_loop_gait():
     assert improvement_goals({"reachable_vel_error_mps": 0.08}, {}) == {}
 
 
+def test_standing_goal_compares_the_zero_actions_return_with_a_walking_gaits():
+    # the peer frog under the v0.17 preset: standing 17.4, its open-loop teacher 6.1 — the reward pays standing more
+    assert not improvement_goals({"mean_return": 13.0}, {"zero_action": {"mean_return": 17.4},
+                                                         "open_loop": {"mean_return": 6.1}})["zero_action_return_below_half_walking"]
+    assert improvement_goals({"mean_return": 13.0}, {"zero_action": {"mean_return": 0.0},
+                                                     "open_loop": {"mean_return": 32.7}}) == {
+        "zero_action_return_below_half_walking": True}
+    # without a gait search the kept policy is the walking gait compared with
+    assert not improvement_goals({"mean_return": 30.0}, {"zero_action": {"mean_return": 17.0}})[
+        "zero_action_return_below_half_walking"]
+
+
 def test_validation_plays_the_chosen_grid(monkeypatch):
     import t2r.rl.protocol as P
     from t2r.config import EvaluationConfig

@@ -30,7 +30,8 @@ def test_registry_matches_config_entries():
     assert (w.heading_hold.scale_rad, w.lin_vel_path_straight.scale) == (0.25, 0.2)
     terms = R.reward_terms(w)
     assert set(terms) == set(R.REWARD_TERMS) and terms["lin_vel_z"] == {"weight": -4.0}
-    assert terms["tracking_ang_vel"] == {"weight": 0.5, "sigma": 0.25}  # null σ: the linear term's
+    # null σ: the linear term's; not gated by default
+    assert terms["tracking_ang_vel"] == {"weight": 0.5, "sigma": 0.25, "gated": False, "gate_min_command": 0.1}
 
 
 def test_tracking_terms():
@@ -146,6 +147,26 @@ def test_compute_rewards_weights_dt_and_clip():
     assert total_raw[0] == pytest.approx(terms[0].sum())
     with pytest.raises(KeyError):
         R.compute_rewards(c, {"bogus": {"weight": 1.0}})
+
+
+def test_progress_gate_pays_gated_terms_only_for_progress_along_the_commanded_path():
+    # walking command 0.3 m/s ahead: standing, half speed, full speed, backwards; then a turn on the spot
+    cmd = np.array([[0.3, 0.0, 0.0]] * 4 + [[0.0, 0.0, 0.5]])
+    vel = np.array([[0.0, 0.0, 0.0], [0.15, 0.0, 0.0], [0.3, 0.0, 0.0], [-0.3, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    c = make_ctx(5, 3, 2, commands=cmd, lin_vel=vel, ang_vel=np.array([[0.0, 0.0, 0.0]] * 4 + [[0.0, 0.0, 0.5]]))
+    np.testing.assert_allclose(R.progress_gate(c, 0.1), [0.0, 0.5, 1.0, 0.0, 1.0])
+    names = list(R.REWARD_TERMS)
+    plain = R.reward_terms(RewardsConfig())
+    gated = R.reward_terms(RewardsConfig(tracking_lin_vel={"gated": True}, tracking_ang_vel={"gated": True}))
+    _, t_plain = R.compute_rewards(c, plain, only_positive=False)
+    _, t_gated = R.compute_rewards(c, gated, only_positive=False)
+    for term in ("tracking_lin_vel", "tracking_ang_vel"):
+        k = names.index(term)
+        assert t_plain[0, k] > 0 and t_gated[0, k] == 0.0  # standing on a walking command earns nothing
+        np.testing.assert_allclose(t_gated[:, k], t_plain[:, k] * [0.0, 0.5, 1.0, 0.0, 1.0])
+    # the other terms are untouched
+    others = [k for k, n in enumerate(names) if n not in ("tracking_lin_vel", "tracking_ang_vel")]
+    np.testing.assert_allclose(t_gated[:, others], t_plain[:, others])
 
 
 def test_command_ranges_sampling_and_resampling():
@@ -288,3 +309,20 @@ def test_relative_heading_and_forward_commands():
     a = sample_command(np.random.default_rng(7), plain, heading_now=2.0)
     u = np.random.default_rng(7).uniform(-1.0, 1.0, size=4) * np.array([0.5, 0.5, 1.0, np.pi])
     np.testing.assert_array_equal(a, u)
+
+
+def test_gated_preset_pays_walking_and_not_standing_on_a_walking_command():
+    from t2r.config import load_config
+
+    quick = load_config(["quick", "library"]).sim.rewards
+    gated = load_config(["quick", "library", "gated"]).sim.rewards
+    assert gated.heading_error.weight == gated.lin_vel_path_cross.weight == 0.0
+    assert gated.tracking_lin_vel.sigma == quick.tracking_lin_vel.sigma  # the budget preset's σ is kept
+    # forward command 0.3 m/s in heading mode: standing, and walking it with a 0.1 rad heading error
+    cmd = np.array([[0.3, 0.0, 0.0], [0.3, 0.0, 0.05]])
+    vel = np.array([[0.0, 0.0, 0.0], [0.3, 0.0, 0.0]])
+    c = make_ctx(2, 3, 2, commands=cmd, lin_vel=vel, heading_error=np.array([0.0, 0.1]))
+    stand_q, walk_q = R.compute_rewards(c, R.reward_terms(quick))[0]
+    stand_g, walk_g = R.compute_rewards(c, R.reward_terms(gated))[0]
+    assert stand_q > 0.4 * walk_q  # the quick preset pays standing almost half of walking
+    assert stand_g == 0.0 and walk_g > 0.0

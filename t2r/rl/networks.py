@@ -79,15 +79,17 @@ class GaitFeedbackHead(nn.Module):
             parts += [s, c]
         return torch.cat(parts, dim=-1)
 
-    def gait_loc(self, observation: torch.Tensor) -> torch.Tensor:
-        """The gait network's part of ``loc``: a function of the command and the clock only."""
-        x = self.norm(observation)
+    def gait_loc(self, observation: torch.Tensor, normed: torch.Tensor | None = None) -> torch.Tensor:
+        """The gait network's part of ``loc``: a function of the command and the clock only (``normed``: the
+        observation already through ``norm``)."""
+        x = self.norm(observation) if normed is None else normed
         coef = self.gait(x[..., self.command_index : self.command_index + 3])
         coef = coef.unflatten(-1, (2 * self.harmonics + 1, self.act_dim))
         return (self.basis(observation).unsqueeze(-1) * coef).sum(-2)
 
     def forward(self, observation: torch.Tensor) -> torch.Tensor:
-        return self.gait_loc(observation) + self.feedback(self.norm(observation))
+        x = self.norm(observation)
+        return self.gait_loc(observation, x) + self.feedback(x)
 
 
 def imitation_parameters(actor: nn.Module) -> list[nn.Parameter]:

@@ -218,9 +218,16 @@ class LocomotionProtocol:
 
 
 def improvement_goals(trained: dict[str, Any], baselines: dict[str, dict[str, Any]]) -> dict[str, bool]:
-    """Whether the policy beats the open-loop gait on reachable tracking by ≥ 30 % (when both were measured)."""
+    """Whether the policy beats the open-loop gait on reachable tracking by ≥ 30 %, and whether the reward pays
+    standing still far less than walking: the zero action's forward-test return at most half the open-loop
+    gait's (the kept policy's without a gait search). Each goal only when its figures were measured."""
+    goals: dict[str, bool] = {}
     ol = baselines.get("open_loop", {}).get("reachable_vel_error_mps")
     mine = trained.get("reachable_vel_error_mps")
-    if ol is None or mine is None:
-        return {}
-    return {"reachable_30pct_below_open_loop": mine <= 0.7 * ol}
+    if ol is not None and mine is not None:
+        goals["reachable_30pct_below_open_loop"] = mine <= 0.7 * ol
+    stand = baselines.get("zero_action", {}).get("mean_return")
+    walk = baselines.get("open_loop", trained).get("mean_return")
+    if stand is not None and walk is not None:
+        goals["zero_action_return_below_half_walking"] = stand <= 0.5 * walk
+    return goals

@@ -174,10 +174,41 @@ def inherit_weights(policy: str | Path) -> Callable:
     return init
 
 
+def _steering_stage(urdf, sim, prior):
+    from t2r.sim.steering import calibrate_steering
+
+    prior, rep = calibrate_steering(urdf, sim, prior)
+    return prior, rep, ("steering: " + (f"gain {rep['gain']:.2f} per rad/s (yaw rate {rep['yaw_rate']})"
+                                        if rep["gain"] else f"off ({rep['reason']})"))
+
+
+def _library_stage(urdf, sim, prior):
+    from t2r.sim.gait_library import measure_library
+
+    prior, rep = measure_library(urdf, sim, prior)
+    return prior, rep, (f"gait library: {rep['entries']} of {rep['candidates']} candidate gaits kept (the others "
+                        f"fell), {rep['wall_s']:.0f} s" if rep["entries"] else f"gait library: none ({rep['reason']})")
+
+
+def _node_search_stage(urdf, sim, prior):
+    from t2r.sim.node_search import search_lattice_nodes
+
+    prior, rep = search_lattice_nodes(urdf, sim, prior)
+    return prior, rep, (f"lattice node search: {rep['found']} of {rep['nodes']} nodes got a gait, {rep['wall_s']:.0f} s"
+                        if rep["nodes"] else f"lattice node search: none ({rep['reason']})")
+
+
+#: the stages after the search, in order: (``sim.gait_prior`` switch, meta key of the report, stage
+#: ``(urdf, sim, prior) -> (prior, report, progress line)``); the node search reports "no lattice library"
+#: without the library
+PRIOR_STAGES = (("steer", "steering", _steering_stage), ("library", "library", _library_stage),
+                ("node_search", "node_search", _node_search_stage))
+
+
 def gait_prior_for(urdf: str | Path, sim, progress: Callable | None = None):
-    """The gait prior of ``sim.gait_prior`` for ``urdf`` (searched now, then its steering calibrated when
-    ``sim.gait_prior.steer`` and its library measured when ``sim.gait_prior.library``; the reports are
-    ``meta["steering"]`` and ``meta["library"]``), or None when disabled."""
+    """The gait prior of ``sim.gait_prior`` for ``urdf``: searched now, then each stage of :data:`PRIOR_STAGES` whose
+    switch is on (steering calibrated, library measured, lattice nodes searched), its report in ``meta[key]``;
+    None when disabled."""
     if not sim.gait_prior.enabled:
         return None
     import dataclasses
@@ -193,22 +224,13 @@ def gait_prior_for(urdf: str | Path, sim, progress: Callable | None = None):
             progress(GaitSearchProgress(r.round + 1, sim.gait_prior.rounds, r.best_speed, r.wall_s, r.restart))
 
     prior, _ = search_gait_prior(urdf, sim, progress=report)
-    if sim.gait_prior.steer:
-        from t2r.sim.steering import calibrate_steering
-
-        prior, rep = calibrate_steering(urdf, sim, prior)
-        prior = dataclasses.replace(prior, meta={**prior.meta, "steering": rep})
+    for switch, key, stage in PRIOR_STAGES:
+        if not getattr(sim.gait_prior, switch):
+            continue
+        prior, rep, line = stage(urdf, sim, prior)
+        prior = dataclasses.replace(prior, meta={**prior.meta, key: rep})
         if progress is not None:
-            progress("steering: " + (f"gain {rep['gain']:.2f} per rad/s (yaw rate {rep['yaw_rate']})"
-                                     if rep["gain"] else f"off ({rep['reason']})"))
-    if sim.gait_prior.library:
-        from t2r.sim.gait_library import measure_library
-
-        prior, rep = measure_library(urdf, sim, prior)
-        prior = dataclasses.replace(prior, meta={**prior.meta, "library": rep})
-        if progress is not None:
-            progress(f"gait library: {rep['entries']} of {rep['candidates']} candidate gaits kept (the others fell), "
-                     f"{rep['wall_s']:.0f} s" if rep["entries"] else f"gait library: none ({rep['reason']})")
+            progress(line)
     return prior
 
 

@@ -186,6 +186,17 @@ def lin_vel_path_progress(c: RewardContext, p: Params) -> np.ndarray:
     return _along_fraction(c, _path_command(c, None), p["min_command"])
 
 
+def progress_gate(c: RewardContext, min_command: float) -> np.ndarray:
+    """(N,) clip(speed along the commanded path / commanded speed, 0, 1) (:func:`lin_vel_path_progress`'s
+    fraction), 1 while ‖cmd_xy‖ ≤ ``min_command`` (a stand or a turn on the spot: nothing to progress along).
+
+    A term with ``gated: true`` is multiplied by it (:func:`compute_rewards`), so a robot that stands on a
+    walking command earns nothing from that term, and one that walks half the commanded speed half of it.
+    """
+    along = _along_fraction(c, _path_command(c, None), min_command)
+    return np.where(_moving(c, min_command), np.clip(along, 0.0, 1.0), 1.0)
+
+
 def _abs_heading_error(c: RewardContext) -> np.ndarray:
     """(N,) |wrap(heading* − heading)| (rad) in heading mode, else 0."""
     if c.heading_error is None:
@@ -270,6 +281,10 @@ def reward_terms(cfg: RewardsConfig) -> dict[str, dict[str, Any]]:
     return terms
 
 
+#: entry keys that compute_rewards reads itself (the term function gets the others)
+_NOT_PARAMS = ("weight", "gated", "gate_min_command")
+
+
 def compute_rewards(
     ctx: RewardContext, terms: Mapping[str, Mapping[str, Any]], only_positive: bool = True
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -277,7 +292,8 @@ def compute_rewards(
 
     ``terms`` maps a term name to its entry ``{"weight": w, **params}`` (see :func:`reward_terms`);
     the function gets the params. Terms with weight 0 (or no entry) are not computed (their
-    column is 0); joint power, which the evaluation reports, comes from the env itself.
+    column is 0); joint power, which the evaluation reports, comes from the env itself. An entry with
+    ``gated: true`` is multiplied by :func:`progress_gate` (at its ``gate_min_command``).
     """
     names = list(REWARD_TERMS)
     unknown = set(terms) - set(names)
@@ -289,8 +305,11 @@ def compute_rewards(
         entry = terms.get(name)
         w = 0.0 if entry is None else entry["weight"]
         if w != 0.0:
-            params = {key: value for key, value in entry.items() if key != "weight"}
-            weighted[:, k] = REWARD_TERMS[name](ctx, params) * (w * ctx.dt)
+            params = {key: value for key, value in entry.items() if key not in _NOT_PARAMS}
+            value = REWARD_TERMS[name](ctx, params)
+            if entry.get("gated"):
+                value = value * progress_gate(ctx, entry["gate_min_command"])
+            weighted[:, k] = value * (w * ctx.dt)
     total = weighted.sum(axis=1)
     if only_positive:
         total = np.maximum(total, 0.0)
@@ -300,6 +319,6 @@ def compute_rewards(
 def raw_terms(ctx: RewardContext, terms: Mapping[str, Mapping[str, Any]]) -> dict[str, np.ndarray]:
     """Unweighted values of every term with its params from ``terms`` (for logging, e.g. joint power in W)."""
     return {
-        name: fn(ctx, {key: value for key, value in terms[name].items() if key != "weight"})
+        name: fn(ctx, {key: value for key, value in terms[name].items() if key not in _NOT_PARAMS})
         for name, fn in REWARD_TERMS.items()
     }
