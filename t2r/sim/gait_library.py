@@ -65,6 +65,14 @@ def library_candidates(prior: GaitPrior, sides: np.ndarray, *, steer_max: float 
     return out
 
 
+def velocity_spread(vel: np.ndarray, lever_m: float) -> np.ndarray:
+    """(…,) rms distance of each episode's velocity (…, reps, 3) from their mean, yaw rate × ``lever_m``: how far
+    one measured episode of a gait lands from the gait's mean velocity (an entry's ``spread``)."""
+    vel = np.asarray(vel, float)
+    dev = (vel - vel.mean(axis=-2, keepdims=True)) * np.array([1.0, 1.0, lever_m])
+    return np.sqrt((dev**2).sum(axis=-1).mean(axis=-1))
+
+
 def measure_library(robot_urdf: str | Path, sim: SimConfig, prior: GaitPrior, *, reps: int = 4,
                     seconds: float | None = None, chunk: int = 512) -> tuple[GaitPrior, dict[str, Any]]:
     """``prior`` with ``blend: library`` over the candidates that did not fall, and the measurement report.
@@ -74,7 +82,7 @@ def measure_library(robot_urdf: str | Path, sim: SimConfig, prior: GaitPrior, *,
     lands from that mean (rms, yaw weighed by the lever). A candidate that falls in any env is dropped.
     """
     from t2r.sim.batched import BatchedLocomotionEnv
-    from t2r.sim.gait_search import _play
+    from t2r.sim.gait_search import mean_velocities
     from t2r.sim.symmetry import env_joint_geometry, joint_sides
 
     gp = sim.gait_prior
@@ -91,9 +99,6 @@ def measure_library(robot_urdf: str | Path, sim: SimConfig, prior: GaitPrior, *,
     cands = library_candidates(prior, sides, steer_max=float(gp.steer_max))
     if not cands:
         return prior, {"entries": 0, "candidates": 0, "reason": "no usable pattern"}
-    dt = sim.dt * sim.decimation  # the control step
-    steps = max(2, int(round(secs / dt)))
-    warm = min(steps - 1, int(round(gp.warmup_s / dt)))
     jobs = [k for k in range(len(cands)) for _ in range(reps)]
     vel, fell = np.zeros((len(jobs), 3)), np.zeros(len(jobs), dtype=bool)
     for lo in range(0, len(jobs), chunk):  # bounded memory: a few hundred envs at a time
@@ -101,17 +106,14 @@ def measure_library(robot_urdf: str | Path, sim: SimConfig, prior: GaitPrior, *,
         env = BatchedLocomotionEnv(robot_urdf, sim, len(part), seed=gp.seed + 11 + lo, nthreads=sim.nthreads)
         try:
             rows = [cands[k][1] for k in part]
-            dist, dyaw, fl = _play(env, np.stack([r.amp for r in rows]), np.stack([r.phase for r in rows]),
-                                   np.stack([r.bias for r in rows]), sim, steps, warm)
+            vel[lo : lo + len(part)], fell[lo : lo + len(part)] = mean_velocities(
+                env, np.stack([r.amp for r in rows]), np.stack([r.phase for r in rows]),
+                np.stack([r.bias for r in rows]), sim, secs)
         finally:
             env.close()
-        span = (steps - warm) * dt
-        vel[lo : lo + len(part)] = np.column_stack([dist / span, dyaw / span])
-        fell[lo : lo + len(part)] = fl
     vel = vel.reshape(len(cands), reps, 3)
     fell = fell.reshape(len(cands), reps).any(axis=1)
-    scale = np.array([1.0, 1.0, prior.lever_m])
-    spread = np.sqrt((((vel - vel.mean(axis=1, keepdims=True)) * scale) ** 2).sum(axis=2).mean(axis=1))
+    spread = velocity_spread(vel, prior.lever_m)
     entries = tuple(GaitEntry(pat, vel[k].mean(axis=0), label, float(spread[k]))
                     for k, (label, pat) in enumerate(cands) if not fell[k])
     report = {"candidates": len(cands), "entries": len(entries), "fell": [c[0] for k, c in enumerate(cands) if fell[k]],

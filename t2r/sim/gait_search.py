@@ -126,6 +126,18 @@ def _play(env, amp: np.ndarray, phase: np.ndarray, bias: np.ndarray, sim: SimCon
     return vel_sum * dt, dyaw, fell
 
 
+def mean_velocities(env, amp: np.ndarray, phase: np.ndarray, bias: np.ndarray, sim: SimConfig,
+                    seconds: float) -> tuple[np.ndarray, np.ndarray]:
+    """Play every env's pattern (N, nu) open loop for ``seconds`` → (mean heading-frame (vx, vy, yaw rate) after
+    ``sim.gait_prior.warmup_s`` (N, 3), whether the base touched the ground (N,))."""
+    dt = env.core.control_dt
+    steps = max(2, int(round(seconds / dt)))
+    warm = min(steps - 1, int(round(sim.gait_prior.warmup_s / dt)))
+    disp, dyaw, fell = _play(env, amp, phase, bias, sim, steps, warm)
+    span = (steps - warm) * dt
+    return np.column_stack([disp / span, dyaw / span]), fell
+
+
 def _play_scored(env, amp: np.ndarray, phase: np.ndarray, bias: np.ndarray, sim: SimConfig, seconds: float,
                  row_dirs: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
     """:func:`_play` every env's pattern for ``seconds`` and score env i for direction ``row_dirs[i]``

@@ -35,13 +35,11 @@ from typing import Any
 import numpy as np
 
 from t2r.config import SimConfig
+from t2r.sim.gait_library import velocity_spread
 from t2r.sim.gait_prior import GaitEntry, GaitPattern, GaitPrior
+# the search's mutation steps (started at its second round's size because this search is local), shrink and fall score
+from t2r.sim.gait_search import _FELL, _MUTATION, _SHRINK, mean_velocities
 
-#: mutation steps as in :mod:`t2r.sim.gait_search` (amplitude and bias as fractions of their bounds, phase in
-#: cycles), started at its second round's size (× 0.7) because the search is local, then shrunk by 0.7 per round
-_MUTATION = (0.12, 0.12, 0.06)
-_SHRINK = 0.7
-_FELL = -10.0
 #: library entries nearest a node that seed its population
 SEEDS = 4
 
@@ -78,19 +76,6 @@ def velocity_scores(vel: np.ndarray, target: np.ndarray, lever_m: float, fell: n
     return np.where(fell, _FELL, score)
 
 
-def _velocities(env, amp, phase, bias, sim: SimConfig, seconds: float) -> tuple[np.ndarray, np.ndarray]:
-    """Play every env's pattern open loop for ``seconds`` → (mean (vx, vy, yaw rate) after the warm-up (N, 3),
-    fell (N,))."""
-    from t2r.sim.gait_search import _play
-
-    dt = env.core.control_dt
-    steps = max(2, int(round(seconds / dt)))
-    warm = min(steps - 1, int(round(sim.gait_prior.warmup_s / dt)))
-    disp, dyaw, fell = _play(env, amp, phase, bias, sim, steps, warm)
-    span = (steps - warm) * dt
-    return np.column_stack([disp / span, dyaw / span]), fell
-
-
 def search_lattice_nodes(robot_urdf: str | Path, sim: SimConfig, prior: GaitPrior) -> tuple[GaitPrior, dict[str, Any]]:
     """``prior`` with an entry searched for each poorly served lattice node, and the report (module doc).
 
@@ -124,8 +109,8 @@ def search_lattice_nodes(robot_urdf: str | Path, sim: SimConfig, prior: GaitPrio
         for r in range(k_pop):
             p = seeds[r % len(seeds)]
             amp[j * k_pop + r], phase[j * k_pop + r], bias[j * k_pop + r] = p.amp, p.phase, p.bias
-    first = np.ones(n, dtype=bool)
-    first[np.add.outer(np.arange(m) * k_pop, np.arange(min(SEEDS, k_pop))).ravel()] = False  # the seeds as they are
+    # the first rows of each node are its seeds as they are (nearest_entries gives at most len(library) of them)
+    first = np.arange(n) % k_pop >= min(SEEDS, len(prior.library), k_pop)
 
     def mutate(rows: np.ndarray, step: float) -> None:
         amp[rows] = np.clip(amp[rows] + rng.normal(0, _MUTATION[0] * gp.amp_max * step, (rows.size, nu)), 0, gp.amp_max)
@@ -139,7 +124,7 @@ def search_lattice_nodes(robot_urdf: str | Path, sim: SimConfig, prior: GaitPrio
     dt = env.core.control_dt
     try:
         for rnd in range(gp.node_search_rounds):
-            vel, fell = _velocities(env, amp, phase, bias, sim, gp.episode_s)
+            vel, fell = mean_velocities(env, amp, phase, bias, sim, gp.episode_s)
             score = velocity_scores(vel, target, lever, fell)
             if rnd == gp.node_search_rounds - 1:
                 break
@@ -161,11 +146,10 @@ def search_lattice_nodes(robot_urdf: str | Path, sim: SimConfig, prior: GaitPrio
             top = base + np.argsort(-score[base : base + k_pop])[:n_val]
             owner[base : base + k_pop] = np.concatenate([np.repeat(top, reps), np.full(k_pop - n_val * reps, top[0])])
         amp, phase, bias = amp[owner], phase[owner], bias[owner]
-        vel, fell = _velocities(env, amp, phase, bias, sim, gp.validate_s)
+        vel, fell = mean_velocities(env, amp, phase, bias, sim, gp.validate_s)
     finally:
         env.close()
     score = velocity_scores(vel, target, lever, fell)
-    spread_scale = np.array([1.0, 1.0, prior.lever_m])  # as the library measures an entry's spread
     found: list[GaitEntry] = []
     rows: list[dict[str, Any]] = []
     for j, c in enumerate(nodes):
@@ -177,7 +161,7 @@ def search_lattice_nodes(robot_urdf: str | Path, sim: SimConfig, prior: GaitPrio
             rows.append({**row, "found": None, "reason": "fell"})
             continue
         v = vel[sel].mean(axis=0)
-        spread = float(np.sqrt((((vel[sel] - v) * spread_scale) ** 2).sum(axis=1).mean()))
+        spread = float(velocity_spread(vel[sel], prior.lever_m))  # as the library measures an entry's
         i = int(sel[0])
         label = "node ({:+.2f}, {:+.2f}, {:+.2f})".format(*c)
         found.append(GaitEntry(GaitPattern(amp[i].copy(), phase[i].copy(), bias[i].copy(), float(np.hypot(*v[:2]))),

@@ -301,6 +301,7 @@ def compute_rewards(
         raise KeyError(f"unknown reward terms {sorted(unknown)}; known: {names}")
     n = ctx.commands.shape[0]
     weighted = np.zeros((n, len(names)))
+    gates: dict[float, np.ndarray] = {}  # progress_gate by its min_command, computed once per call
     for k, name in enumerate(names):
         entry = terms.get(name)
         w = 0.0 if entry is None else entry["weight"]
@@ -308,7 +309,10 @@ def compute_rewards(
             params = {key: value for key, value in entry.items() if key not in _NOT_PARAMS}
             value = REWARD_TERMS[name](ctx, params)
             if entry.get("gated"):
-                value = value * progress_gate(ctx, entry["gate_min_command"])
+                at = entry["gate_min_command"]
+                if at not in gates:
+                    gates[at] = progress_gate(ctx, at)
+                value = value * gates[at]
             weighted[:, k] = value * (w * ctx.dt)
     total = weighted.sum(axis=1)
     if only_positive:
