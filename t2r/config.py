@@ -724,6 +724,9 @@ class PPOConfig(Section):
     )
     device: Literal["cpu", "cuda"] = "cpu"
     compile: bool = Field(False, description="torch.compile the collection policy")
+    async_collection: bool = Field(
+        False, description="collect the next batch in a second thread during the update (a policy lag of one "
+        "update; see t2r.rl.collection)")
     threads: int = Field(0, ge=0, description="torch intra-op threads during training (0 = leave as is)")
     eval_every_frames: int = Field(0, ge=0, description="call eval_fn every this many frames (0 = at the end only)")
     checkpoint_every_frames: int = Field(0, ge=0, description="write a checkpoint every this many frames (0 = end)")

@@ -15,13 +15,15 @@ TINY = ["sim.n_envs=8", "ppo.steps_per_env=16", "ppo.hidden=[16]", "sim.episode_
 
 
 @pytest.mark.testdata
-def test_continuation_on_the_frog_equals_the_straight_run(peer_frog_urdf, tmp_path):
+@pytest.mark.parametrize("ahead", [False, True], ids=["in_line", "async_collection"])
+def test_continuation_on_the_frog_equals_the_straight_run(peer_frog_urdf, tmp_path, ahead):
     from t2r.rl.ppo import train
     from t2r.sim.batched import BatchedLocomotionEnv
 
     torch.set_num_threads(1)
     sim = SimConfig(episode_s=0.4)
-    cfg = PPOConfig(total_frames=4 * 8 * 4, hidden=[16], steps_per_env=8, epochs=1, minibatches=2, keep_best="score")
+    cfg = PPOConfig(total_frames=4 * 8 * 4, hidden=[16], steps_per_env=8, epochs=1, minibatches=2, keep_best="score",
+                    async_collection=ahead)
 
     def mk():
         return BatchedLocomotionEnv(peer_frog_urdf, sim, 4, seed=0)

@@ -54,7 +54,8 @@ def test_update_returns_cleanrl_diagnostics():
     stats = learner.update(data, iteration=1)
     assert isinstance(stats, UpdateStats)
     assert set(stats.as_dict()) == {"policy_loss", "value_loss", "entropy", "approx_kl", "clip_fraction",
-                                    "explained_variance", "lr", "kl"}
+                                    "explained_variance", "lr", "kl", "lag_kl"}
+    assert stats.lag_kl == 0.0  # the batch came from the actor it trains (the behaviour's loc and scale)
     assert stats.explained_variance == pytest.approx(want_ev, rel=1e-5)
     assert all(math.isfinite(v) for v in stats.as_dict().values())
     assert stats.value_loss > 0 and 0.0 <= stats.clip_fraction <= 1.0 and stats.kl >= 0.0

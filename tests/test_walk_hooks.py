@@ -348,15 +348,18 @@ def test_training_stretches_average_the_iterations_since_the_previous_evaluation
     from t2r.rl.bench import _training_stretches
 
     nan = float("nan")
-    rows = [{"frames": 10, "mean_reward": 1.0, "episode_return": nan, "zero_reward_frac": 0.5, "action_std": 0.1},
-            {"frames": 20, "mean_reward": 3.0, "episode_return": 8.0, "zero_reward_frac": 0.0, "action_std": 0.2},
-            {"frames": 30, "mean_reward": 5.0, "episode_return": nan, "zero_reward_frac": 0.1, "action_std": 0.3}]
+    rows = [{"frames": 10, "mean_reward": 1.0, "episode_return": nan, "zero_reward_frac": 0.5, "action_std": 0.1,
+             "lag_kl": 0.0},
+            {"frames": 20, "mean_reward": 3.0, "episode_return": 8.0, "zero_reward_frac": 0.0, "action_std": 0.2,
+             "lag_kl": 2e-4},
+            {"frames": 30, "mean_reward": 5.0, "episode_return": nan, "zero_reward_frac": 0.1, "action_std": 0.3,
+             "lag_kl": 1e-4}]
     out = _training_stretches(rows, [0, 20, 30])
     assert 0 not in out  # the frame-0 evaluation has no training before it
     assert out[20] == {"train_mean_reward": 2.0, "train_zero_reward_frac": 0.25, "train_episode_return": 8.0,
-                       "action_std": 0.2}
+                       "action_std": 0.2, "train_lag_kl": 2e-4}
     assert out[30] == {"train_mean_reward": 5.0, "train_zero_reward_frac": 0.1, "train_episode_return": None,
-                       "action_std": 0.3}
+                       "action_std": 0.3, "train_lag_kl": 1e-4}
 
 
 @pytest.mark.testdata

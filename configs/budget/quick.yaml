@@ -54,6 +54,8 @@ ppo:
   keep_best: val_mean_return
   patience: 3               # PPO loses the gait after 0.6-0.8 M frames: stop 3 evaluations after the best
   threads: 1
+  async_collection: true    # the next batch is collected on the second core during the update (lag of one
+                            # update): peer frog 5.9 k -> 8.8 k frames/s, e2e/env-only 0.43 -> 0.67 (v0.19)
   eval_every_frames: 200000
 evolution:                  # the fewest robots that make >= 3 generations: 2 initial + 3 x 2 children = 8 robots in
   generations: 3            # 4 rounds of 2 parallel evaluations; <= 25 min on 2 cores needs <= ~6 min per robot

@@ -153,8 +153,9 @@ class PPOEvaluator:
             tmp.rename(robot_dir)
         urdf = robot_dir / built.name
         frames = int(budget_frames or full_frames(cfg))
-        run_cfg = cfg.model_copy(update={"ppo": cfg.ppo.model_copy(update={"total_frames": frames}),
-                                         "evaluation": cfg.evolution.evaluation})  # what fitness needs
+        # one core per evaluation (the outer loop runs evaluations side by side): no collection thread
+        ppo = cfg.ppo.model_copy(update={"total_frames": frames, "async_collection": False})
+        run_cfg = cfg.model_copy(update={"ppo": ppo, "evaluation": cfg.evolution.evaluation})  # what fitness needs
         train_dir = work_dir / "train"
         extra: dict[str, Any] = {"budget_frames": frames, "resumed_from_checkpoint": False}
         earlier = shorter_training(train_dir, frames)

@@ -142,7 +142,8 @@ def _training_stretches(rows: list[dict[str, Any]], eval_frames: list[int]) -> d
     ``train_mean_reward``: the mean reward per control step of those iterations' batches;
     ``train_zero_reward_frac``: the share of their steps whose (clipped) reward was exactly 0;
     ``train_episode_return``: the mean return of the training episodes they finished (None when
-    none did); ``action_std``: the policy's exploration std after the last of them. Beside the
+    none did); ``action_std``: the policy's exploration std after the last of them; ``train_lag_kl``:
+    the largest KL(behaviour ‖ learner) of their batches (the policy lag of ``ppo.async_collection``). Beside the
     validation figures of the same evaluation they tell overfitting (the training return rises
     while the validation return falls) from a learner that does not improve.
     """
@@ -157,7 +158,8 @@ def _training_stretches(rows: list[dict[str, Any]], eval_frames: list[int]) -> d
         out[f] = {"train_mean_reward": sum(r["mean_reward"] for r in stretch) / len(stretch),
                   "train_zero_reward_frac": sum(r.get("zero_reward_frac", 0.0) for r in stretch) / len(stretch),
                   "train_episode_return": sum(rets) / len(rets) if rets else None,
-                  "action_std": stretch[-1].get("action_std")}
+                  "action_std": stretch[-1].get("action_std"),
+                  "train_lag_kl": max(r.get("lag_kl", 0.0) for r in stretch)}
     return out
 
 

@@ -4,7 +4,10 @@
 iteration:
 
 1. **collect** ``steps_per_env`` steps of every env with the stochastic policy
-   (:class:`torchrl.collectors.Collector`) and the returns of the episodes that finished;
+   (:class:`torchrl.collectors.Collector`, through :class:`~t2r.rl.collection.BatchSource`) and the
+   returns of the episodes that finished; with ``ppo.async_collection`` the next batch is collected
+   in a second thread while this one trains, at every iteration (a policy lag of one update; an
+   evaluation first waits for that batch);
 2. **update** — :class:`~t2r.rl.update.PPOUpdate`: GAE advantages, ``epochs`` passes of clipped-
    surrogate minibatch steps, the KL-adaptive (or fixed) lr, the critic warm-up; it returns CleanRL's
    diagnostics (:class:`~t2r.rl.update.UpdateStats`: policy/value loss, entropy, approx-KL, clip
@@ -41,7 +44,6 @@ equals training 100 % straight, and the frame count is the one a fresh run reach
 
 from __future__ import annotations
 
-import math
 import random
 import time
 from dataclasses import dataclass, field
@@ -50,7 +52,6 @@ from typing import Any, Callable
 
 import numpy as np
 import torch
-from torchrl.collectors import Collector
 from torchrl.envs import EnvBase
 
 from t2r.config import PPOConfig
@@ -64,6 +65,7 @@ from t2r.rl.checkpoint import (
     save_policy,
     set_rng_state,
 )
+from t2r.rl.collection import BatchSource
 from t2r.rl.networks import ActorCritic, make_actor_critic, policy_std
 from t2r.rl.normalize import RunningMeanStd
 from t2r.rl.state import BestPolicy, FinalEval, TrainState
@@ -308,15 +310,10 @@ class PPOTrainer:
 
         st, fpb = self.state, self.frames_per_batch
         self.remaining = remaining = 0 if st.stopped_early else max(0, self.stop_frames - st.frames)
-        self.collector = Collector(
-            self.env,
-            self.ac.actor,
-            frames_per_batch=fpb,
-            total_frames=max(fpb, math.ceil(remaining / fpb) * fpb),
-            device=self.device,
-            compile_policy=cfg.compile or None,
-            auto_register_policy_transforms=False,
-        )
+        self.source = BatchSource(self.env, self.ac.actor, fpb, remaining, ahead=cfg.async_collection, seed=seed,
+                                  threads=cfg.threads, device=self.device, compile_policy=cfg.compile)
+        if ckpt is not None:
+            self.source.load_state_dict(ckpt)
         if rng is not None:
             set_rng_state(rng)  # after the collector's set-up, exactly where the checkpoint was taken
 
@@ -358,52 +355,58 @@ class PPOTrainer:
         env_metrics = vars(self.env).get("metrics_fn")
         t_start = time.perf_counter()
         wall0, frames0 = st.wall_s, st.frames
-        for data in self.collector if self.remaining > 0 else []:
-            # ---- 1. collect (done by the collector) and the episodes that finished
-            data = data.to(self.device)
-            st.frames += data.numel()
-            st.iteration += 1
-            reward = data["next", "reward"].reshape(self.n_envs, -1)
-            done = data["next", "done"].reshape(self.n_envs, -1)
-            returns, st.running_return = finished_returns(reward, done, st.running_return)
+        try:
+            while self.remaining > 0:
+                # ---- 1. collect (the batch in flight, or one now) and the episodes that finished
+                data = self.source.take().to(self.device)
+                st.frames += data.numel()
+                st.iteration += 1
+                reward = data["next", "reward"].reshape(self.n_envs, -1)
+                done = data["next", "done"].reshape(self.n_envs, -1)
+                returns, st.running_return = finished_returns(reward, done, st.running_return)
+                extra = env_metrics() if env_metrics is not None else {}  # e.g. the terrain curriculum's levels
+                self.source.prefetch()  # ppo.async_collection: the next batch is collected during this update
 
-            # ---- 2. update: advantages, epochs × minibatches, lr rule, critic warm-up
-            stats = self.learner.update(data, st.iteration)
-            st.lr = stats.lr
+                # ---- 2. update: advantages, epochs × minibatches, lr rule, critic warm-up
+                stats = self.learner.update(data, st.iteration)
+                st.lr = stats.lr
 
-            # ---- 3. observation statistics (after the update, so the epochs saw one fixed normaliser)
-            if isinstance(self.ac.normalizer, RunningMeanStd):
-                self.ac.normalizer.update(data[OBS_KEY])
-            self.collector.update_policy_weights_()
+                # ---- 3. observation statistics (after the update, so the epochs saw one fixed normaliser)
+                if isinstance(self.ac.normalizer, RunningMeanStd):
+                    self.ac.normalizer.update(data[OBS_KEY])
 
-            # ---- 4. log
-            st.wall_s = wall0 + time.perf_counter() - t_start
-            fps = (st.frames - frames0) / max(st.wall_s - wall0, 1e-9)
-            row = self.curve_row(reward, returns, stats)
-            if env_metrics is not None:  # e.g. the terrain curriculum's levels
-                row.update(env_metrics())
+                # ---- 4. log
+                st.wall_s = wall0 + time.perf_counter() - t_start
+                fps = (st.frames - frames0) / max(st.wall_s - wall0, 1e-9)
+                row = self.curve_row(reward, returns, stats)
+                row.update(extra)
 
-            # ---- 5. evaluate, keep the best, stop early; the final evaluation follows the loop, but
-            # an interruption still runs the one due now, as the uninterrupted run does, so that
-            # resuming replays the same evaluations
-            last = st.frames >= self.stop_frames
-            due = st.frames < cfg.total_frames and _crossed(st.frames, data.numel(), self.eval_every)
-            if self.eval_fn is not None and due:
-                row["eval"] = self.evaluate()
-                if self.out_of_patience():
-                    st.stopped_early = last = True  # the validation score stopped improving
-            st.curve.append(row)
-            if self.progress is not None and (st.iteration % cfg.log_every_iters == 0 or last):
-                self.report(row, fps, stats)
+                # ---- 5. evaluate, keep the best, stop early; the final evaluation follows the loop, but
+                # an interruption still runs the one due now, as the uninterrupted run does, so that
+                # resuming replays the same evaluations
+                last = st.frames >= self.stop_frames
+                due = st.frames < cfg.total_frames and _crossed(st.frames, data.numel(), self.eval_every)
+                if self.eval_fn is not None and due:
+                    self.source.settle()  # nothing else runs during an evaluation
+                    row["eval"] = self.evaluate()
+                    if self.out_of_patience():
+                        st.stopped_early = last = True  # the validation score stopped improving
+                st.curve.append(row)
+                if self.progress is not None and (st.iteration % cfg.log_every_iters == 0 or last):
+                    self.report(row, fps, stats)
 
-            # ---- 6. checkpoint
-            due = _crossed(st.frames, data.numel(), cfg.checkpoint_every_frames)
-            if self.ckpt_dir is not None and not last and due:
-                self.save()
-            if last:
-                break
-        self.collector.shutdown()
-        return self.finish()
+                # ---- 6. checkpoint
+                due = _crossed(st.frames, data.numel(), cfg.checkpoint_every_frames)
+                if self.ckpt_dir is not None and not last and due:
+                    self.save()
+                if last:
+                    break
+        except BaseException:
+            self.source.shutdown()
+            raise
+        result = self.finish()  # its checkpoint keeps the batch collected ahead
+        self.source.shutdown()
+        return result
 
     def curve_row(self, reward: torch.Tensor, returns: list[float], stats: UpdateStats) -> dict[str, Any]:
         """The learning-curve row of the iteration just done (CleanRL's diagnostics included)."""
@@ -423,6 +426,7 @@ class PPOTrainer:
             "value_loss": stats.value_loss,
             "entropy": stats.entropy,
             "approx_kl": stats.approx_kl,
+            "lag_kl": stats.lag_kl,
             "clip_fraction": stats.clip_fraction,
             "explained_variance": stats.explained_variance,
             "eval": None,
@@ -480,6 +484,7 @@ class PPOTrainer:
             "actor": self.ac.actor.state_dict(),
             "critic": self.ac.critic.state_dict(),
             "env_snapshot": snap,
+            **self.source.state_dict(),
             "meta": self.meta,
             "seed": self.seed,
             "ppo_config": self.cfg.model_dump(mode="json"),
@@ -490,6 +495,7 @@ class PPOTrainer:
     def finish(self) -> TrainResult:
         """Final checkpoint, final evaluation, the kept policy, the policy file; the :class:`TrainResult`."""
         cfg, st = self.cfg, self.state
+        self.source.settle()
         ckpt_path = policy_path = None
         finished = st.frames >= cfg.total_frames or st.stopped_early
         if self.ckpt_dir is not None:
@@ -542,6 +548,7 @@ def _check_resumable(ckpt: dict[str, Any], cfg: PPOConfig, seed: int, meta: dict
     if saved is None:
         return
     mine = cfg.model_dump(mode="json")
+    saved = {**type(cfg)().model_dump(mode="json"), **saved}  # a field newer than the checkpoint: its default
     diff = sorted(k for k in set(saved) | set(mine) if k not in RESUME_MAY_CHANGE and saved.get(k) != mine.get(k))
     if diff:
         shown = ", ".join(f"ppo.{k} {saved.get(k)!r} → {mine.get(k)!r}" for k in diff[:4])

@@ -51,6 +51,9 @@ class UpdateStats:
     explained_variance: float  # 1 − Var(target − V) / Var(target) of the batch, before the update
     lr: float  # the actor's lr after the update
     kl: float  # mean KL the lr rule saw (NaN with a fixed lr or during the critic warm-up)
+    #: exact KL(behaviour ‖ learner) on the batch before the update: 0 in line, the policy lag of one
+    #: update with ``ppo.async_collection``
+    lag_kl: float = float("nan")
 
     def as_dict(self) -> dict[str, float]:
         """The stats as a plain dict (the learning curve's columns)."""
@@ -201,6 +204,7 @@ class PPOUpdate:
         with torch.no_grad():
             self.advantage(data)  # once per iteration, as rsl_rl
         explained = explained_variance(data)
+        lag_kl = policy_kl(ac, data.reshape(-1)) if "loc" in data.keys() else float("nan")
         self.buffer.empty()
         self.buffer.extend(data.reshape(-1))
         actor_on = self.actor_trains(iteration)
@@ -233,6 +237,7 @@ class PPOUpdate:
             policy_loss=_mean(diag["policy_loss"]), value_loss=_mean(diag["value_loss"]),
             entropy=_mean(diag["entropy"]), approx_kl=_mean(diag["approx_kl"]), clip_fraction=clipped,
             explained_variance=explained, lr=self.lr, kl=_mean(kls),
+            lag_kl=lag_kl,
         )
 
     def state_dict(self) -> dict[str, Any]:
