@@ -166,3 +166,27 @@ def test_a_checkpoint_resumes_only_with_the_collection_it_was_trained_with(tmp_p
     torch.save(ckpt, tmp_path / "checkpoint.pt")
     line = train(PointMassEnv(16), cfg.model_copy(update={"async_collection": False}), seed=1, resume_from=tmp_path)
     assert line.frames == 16 * 20 * 4
+
+
+class _BreaksAfter(PointMassEnv):
+    """A point mass whose physics fails at step ``at`` (a stand-in for a simulator error)."""
+
+    def __init__(self, n: int, at: int) -> None:
+        super().__init__(n)
+        self.steps, self.at = 0, at
+
+    def _step(self, tensordict):
+        self.steps += 1
+        if self.steps == self.at:
+            raise RuntimeError("simulator failed")
+        return super()._step(tensordict)
+
+
+def test_an_error_in_the_collection_thread_reaches_the_caller_and_stops_the_thread():
+    import threading
+
+    before = threading.active_count()
+    cfg = PPOConfig(total_frames=16 * 20 * 6, async_collection=True, **TINY)
+    with pytest.raises(RuntimeError, match="simulator failed"):
+        train(_BreaksAfter(16, at=50), cfg, seed=0)  # in the third batch, collected during the second update
+    assert threading.active_count() == before  # no worker thread left behind

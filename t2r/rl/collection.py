@@ -61,7 +61,8 @@ class GeneratorPolicy(TensorDictModuleBase):
         dist = self.actor.get_dist(tensordict)  # writes loc and scale
         base = dist.base_dist  # (an Independent) Normal of loc and scale
         loc, scale = base.mean, base.stddev
-        action = loc + scale * torch.randn(loc.shape, generator=self.generator, dtype=loc.dtype)
+        noise = torch.randn(loc.shape, generator=self.generator, dtype=loc.dtype)  # drawn on the CPU
+        action = loc + scale * noise.to(loc.device)
         for transform in dist.transforms:
             action = transform(action)
         tensordict.set("action", action)
