@@ -90,7 +90,7 @@ class BatchSource:
     def __init__(self, env: EnvBase, actor: TensorDictModuleBase, frames_per_batch: int, frames: int, *,
                  ahead: bool, seed: int, threads: int = 0, device: torch.device | str = "cpu",
                  compile_policy: bool = False) -> None:
-        self.actor, self.ahead = actor, ahead
+        self.actor = actor
         self.behaviour = GeneratorPolicy(actor, seed) if ahead else None
         n_batches = max(1, math.ceil(frames / frames_per_batch)) + int(ahead)
         self.collector = Collector(
@@ -137,7 +137,7 @@ class BatchSource:
 
     def state_dict(self) -> dict[str, Any]:
         """The collection copy's generator and the batch collected ahead (empty in line); settles first."""
-        if self.behaviour is None:
+        if self._pool is None:
             return {}
         self.settle()
         ready = None if self._ready is None else {"batch": self._ready.to_dict(), "size": list(self._ready.batch_size)}
@@ -145,7 +145,7 @@ class BatchSource:
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Restore :meth:`state_dict` output."""
-        if self.behaviour is None:
+        if self._pool is None:
             return
         if state.get("behaviour_rng") is not None:
             self.behaviour.generator.set_state(state["behaviour_rng"])

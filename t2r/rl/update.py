@@ -51,8 +51,8 @@ class UpdateStats:
     explained_variance: float  # 1 − Var(target − V) / Var(target) of the batch, before the update
     lr: float  # the actor's lr after the update
     kl: float  # mean KL the lr rule saw (NaN with a fixed lr or during the critic warm-up)
-    #: exact KL(behaviour ‖ learner) on the batch before the update: 0 in line, the policy lag of one
-    #: update with ``ppo.async_collection``
+    #: exact KL(behaviour ‖ learner) before the update, on a strided subset of the batch
+    #: (:func:`lag_kl_estimate`): 0 in line, the policy lag of one update with ``ppo.async_collection``
     lag_kl: float = float("nan")
 
     def as_dict(self) -> dict[str, float]:
@@ -160,6 +160,17 @@ def policy_kl(ac: ActorCritic, batch: TensorDictBase) -> float:
         return float(gaussian_kl(batch["loc"], batch["scale"], cur["loc"], cur["scale"]))
 
 
+#: samples of a batch that :func:`lag_kl_estimate` reads (a whole batch's actor forward cost ~50 ms per iteration)
+LAG_KL_SAMPLES = 512
+
+
+def lag_kl_estimate(ac: ActorCritic, data: TensorDictBase) -> float:
+    """:func:`policy_kl` on an evenly strided subset of ``LAG_KL_SAMPLES`` of the batch (no RNG drawn):
+    the behaviour policy's distance from the learner's before an update."""
+    flat = data.reshape(-1)
+    return policy_kl(ac, flat[:: max(1, flat.numel() // LAG_KL_SAMPLES)])
+
+
 def _mean(values: list[float]) -> float:
     return float(np.mean(values)) if values else float("nan")
 
@@ -204,7 +215,7 @@ class PPOUpdate:
         with torch.no_grad():
             self.advantage(data)  # once per iteration, as rsl_rl
         explained = explained_variance(data)
-        lag_kl = policy_kl(ac, data.reshape(-1)) if "loc" in data.keys() else float("nan")
+        lag_kl = lag_kl_estimate(ac, data) if "loc" in data.keys() else float("nan")
         self.buffer.empty()
         self.buffer.extend(data.reshape(-1))
         actor_on = self.actor_trains(iteration)
