@@ -711,7 +711,14 @@ class PPOConfig(Section):
     normalize_advantage: bool = True
     obs_norm: bool = Field(True, description="running mean/std observation normaliser (saved with the policy)")
     obs_clip: float = Field(10.0, gt=0, description="normalised observations are clipped to ± this")
-    init_log_std: float = Field(0.0, description="initial state-independent log-std of the pre-tanh Gaussian")
+    freeze_obs_norm: bool = Field(
+        False, description="the normaliser keeps the statistics it starts PPO with (a cloned actor's: its "
+        "teacher's states), or the first batch's when it has none; off: it takes every batch")
+    init_log_std: float = Field(0.0, description="initial log-std of the pre-tanh Gaussian (gSDE: its mean over "
+                                "states of unit features)")
+    exploration: Literal["white", "gsde"] = Field(
+        "white", description="white: a state-independent std, noise drawn anew at every step; gsde: a "
+        "state-dependent std whose noise is a function of the state held for each batch (t2r.rl.networks)")
     phase_harmonics: int = Field(
         0, ge=0, le=4, description="> 0: a gait + feedback actor — a network of the command outputs the Fourier "
         "coefficients of the gait clock up to this harmonic, plus a feedback network of the whole observation "

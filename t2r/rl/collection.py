@@ -18,6 +18,12 @@ is continued. The trainer copies the learner's weights into the collection copy 
 a batch (:meth:`BatchSource.prefetch`); it evaluates only after the batch in flight is in
 (:meth:`BatchSource.settle`), and a checkpoint holds the batch collected ahead and the env after it,
 so a resumed or continued run equals the uninterrupted one.
+
+A gSDE actor (``ppo.exploration: gsde``, :class:`~t2r.rl.networks.StateDependentScale`) is collected
+through the copy in line too: the copy holds the noise matrix of each env, drawn anew from its
+generator at the start of every batch (:meth:`GeneratorPolicy.renew_noise`), as Stable-Baselines3's
+PPO does with gSDE by default. A batch boundary is where checkpoints are taken, so the matrix need not
+be saved: the generator's state is.
 """
 
 from __future__ import annotations
@@ -33,6 +39,8 @@ from tensordict.nn import InteractionType, TensorDictModuleBase, set_interaction
 from torchrl.collectors import Collector
 from torchrl.envs import EnvBase
 
+from t2r.rl.networks import state_dependent_body
+
 
 class GeneratorPolicy(TensorDictModuleBase):
     """A copy of a TanhNormal ``ProbabilisticActor`` that always samples, from its own generator.
@@ -40,7 +48,9 @@ class GeneratorPolicy(TensorDictModuleBase):
     It writes what the actor writes in exploration mode — ``loc``, ``scale``, ``action`` and the
     actor's log-probability key — with the action drawn as the actor's distribution draws it
     (a reparameterised Normal sample pushed through the distribution's transforms) but with noise
-    from ``self.generator`` instead of torch's global one.
+    from ``self.generator`` instead of torch's global one. For a gSDE actor the pre-tanh noise is
+    ``(σ ∘ E) f(s)`` with one matrix ``E`` per env, held until :meth:`renew_noise`; at each step its
+    marginal is the actor's Normal.
     """
 
     def __init__(self, actor: TensorDictModuleBase, seed: int) -> None:
@@ -50,6 +60,12 @@ class GeneratorPolicy(TensorDictModuleBase):
         self.in_keys = list(actor.in_keys)
         self.out_keys = list(actor.out_keys)
         self.generator = torch.Generator().manual_seed(int(seed))
+        self.gsde = state_dependent_body(self.actor)
+        self._eps: torch.Tensor | None = None  # gSDE: the noise matrix of each env, (…, act_dim, feat_dim)
+
+    def renew_noise(self) -> None:
+        """gSDE: draw new noise matrices at the next step (a no-op for a state-independent actor)."""
+        self._eps = None
 
     def load_from(self, actor: TensorDictModuleBase) -> None:
         """Copy ``actor``'s weights and buffers (the observation normaliser's included)."""
@@ -61,8 +77,15 @@ class GeneratorPolicy(TensorDictModuleBase):
         dist = self.actor.get_dist(tensordict)  # writes loc and scale
         base = dist.base_dist  # (an Independent) Normal of loc and scale
         loc, scale = base.mean, base.stddev
-        noise = torch.randn(loc.shape, generator=self.generator, dtype=loc.dtype)  # drawn on the CPU
-        action = loc + scale * noise.to(loc.device)
+        if self.gsde is not None:
+            features = self.gsde.features(tensordict.get(self.in_keys[0]))
+            shape = (*features.shape[:-1], *self.gsde.scale.log_sigma.shape)
+            if self._eps is None or tuple(self._eps.shape) != shape:
+                self._eps = torch.randn(shape, generator=self.generator, dtype=loc.dtype).to(loc.device)
+            action = loc + self.gsde.scale.noise(features, self._eps)
+        else:
+            noise = torch.randn(loc.shape, generator=self.generator, dtype=loc.dtype)  # drawn on the CPU
+            action = loc + scale * noise.to(loc.device)
         for transform in dist.transforms:
             action = transform(action)
         tensordict.set("action", action)
@@ -80,7 +103,7 @@ class BatchSource:
         frames: how many frames the run still needs (the collector is sized to that many batches,
             one more ahead: the batch in flight when a run ends is what a continuation trains on).
         ahead: collect the next batch in a worker thread while the learner updates.
-        seed: seeds the collection copy's generator (``ahead`` only). The trainer passes the run's
+        seed: seeds the collection copy's generator (``ahead``, or a gSDE actor). The trainer passes the run's
             seed, which also seeds torch's global generator: the same sequence, drawn from at other
             positions (the global one has drawn the networks' initialisation and the cloning first).
         threads: torch intra-op threads of the worker thread (0 = torch's default).
@@ -91,11 +114,12 @@ class BatchSource:
                  ahead: bool, seed: int, threads: int = 0, device: torch.device | str = "cpu",
                  compile_policy: bool = False) -> None:
         self.actor = actor
-        self.behaviour = GeneratorPolicy(actor, seed) if ahead else None
+        gsde = state_dependent_body(actor) is not None
+        self.behaviour = GeneratorPolicy(actor, seed) if ahead or gsde else None
         n_batches = max(1, math.ceil(frames / frames_per_batch)) + int(ahead)
         self.collector = Collector(
             env,
-            self.behaviour if ahead else actor,
+            actor if self.behaviour is None else self.behaviour,
             frames_per_batch=frames_per_batch,
             total_frames=n_batches * frames_per_batch,
             device=device,
@@ -111,8 +135,12 @@ class BatchSource:
         """Start collecting the next batch with the actor's weights as they are now (``ahead`` only)."""
         if self._pool is None or self._pending is not None or self._ready is not None:
             return
-        self.behaviour.load_from(self.actor)
+        self._start_behaviour()
         self._pending = self._pool.submit(self._collect)
+
+    def _start_behaviour(self) -> None:
+        self.behaviour.load_from(self.actor)
+        self.behaviour.renew_noise()
 
     def _collect(self) -> TensorDictBase:
         # the collector sets the (process-wide) interaction type around each batch: kept to this
@@ -129,6 +157,8 @@ class BatchSource:
     def take(self) -> TensorDictBase:
         """The next batch: the one collected ahead, or one collected now with the actor's current weights."""
         if self._pool is None:
+            if self.behaviour is not None:
+                self._start_behaviour()
             return next(self._batches)
         self.prefetch()
         self.settle()
@@ -136,19 +166,24 @@ class BatchSource:
         return ready
 
     def state_dict(self) -> dict[str, Any]:
-        """The collection copy's generator and the batch collected ahead (empty in line); settles first."""
-        if self._pool is None:
+        """The collection copy's generator and the batch collected ahead (empty in line without the copy);
+        settles first."""
+        if self.behaviour is None:
             return {}
+        if self._pool is None:
+            return {"behaviour_rng": self.behaviour.generator.get_state()}
         self.settle()
         ready = None if self._ready is None else {"batch": self._ready.to_dict(), "size": list(self._ready.batch_size)}
         return {"behaviour_rng": self.behaviour.generator.get_state(), "ahead_batch": ready}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Restore :meth:`state_dict` output."""
-        if self._pool is None:
+        if self.behaviour is None:
             return
         if state.get("behaviour_rng") is not None:
             self.behaviour.generator.set_state(state["behaviour_rng"])
+        if self._pool is None:
+            return
         ready = state.get("ahead_batch")
         self._ready = None if ready is None else TensorDict.from_dict(ready["batch"], batch_size=ready["size"])
 

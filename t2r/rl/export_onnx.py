@@ -245,23 +245,26 @@ def _actor_parts(actor: nn.Module) -> tuple[nn.Module, nn.Module, torch.Tensor, 
     normaliser it holds)."""
     from tensordict.nn import AddStateIndependentNormalScale
 
-    from t2r.rl.networks import GaitFeedbackHead
+    from t2r.rl.networks import GaitFeedbackHead, StateDependentBody
 
-    body = None
+    body = None  # the loc layers: (normaliser, MLP) or (gait + feedback head,)
     for m in actor.modules():
+        if isinstance(m, StateDependentBody):
+            body = list(m.loc_net)
+            break
         if isinstance(m, nn.Sequential) and len(m) in (2, 3) and isinstance(m[-1], AddStateIndependentNormalScale):
-            body = m
+            body = list(m)[:-1]
             break
     kwargs = None
     for m in actor.modules():
         if getattr(m, "distribution_kwargs", None) and "low" in m.distribution_kwargs:
             kwargs = m.distribution_kwargs
             break
-    if body is None or kwargs is None or (len(body) == 2 and not isinstance(body[0], GaitFeedbackHead)):
+    if body is None or kwargs is None or (len(body) == 1 and not isinstance(body[0], GaitFeedbackHead)):
         raise InputError("export: the actor is not a t2r PPO actor (normaliser → MLP → scale, TanhNormal)")
     low = torch.as_tensor(kwargs["low"], dtype=torch.float32).reshape(-1)
     high = torch.as_tensor(kwargs["high"], dtype=torch.float32).reshape(-1)
-    if len(body) == 2:
+    if len(body) == 1:
         return body[0].norm, body[0], low, high
     return body[0], body[1], low, high
 

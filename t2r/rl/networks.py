@@ -19,8 +19,9 @@ network too). Cloning fits G only (:func:`imitation_parameters`).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
-from typing import Callable
+from typing import Callable, Literal
 
 import torch
 from tensordict.nn import AddStateIndependentNormalScale, TensorDictModule
@@ -92,6 +93,57 @@ class GaitFeedbackHead(nn.Module):
         return self.gait_loc(observation, x) + self.feedback(x)
 
 
+class StateDependentScale(nn.Module):
+    """gSDE's state-dependent std (the module doc): ``std_j = sqrt(Σ_i σ_ji² f_i²)``, ``σ = exp(log_sigma)``.
+
+    ``log_sigma`` starts at ``init_log_std − ½ log(feat_dim)``, so that features of unit mean square (a
+    normalised observation, and the constant 1) give the std ``exp(init_log_std)`` of a state-independent
+    actor on average.
+    """
+
+    def __init__(self, act_dim: int, obs_dim: int, init_log_std: float) -> None:
+        super().__init__()
+        feat_dim = int(obs_dim) + 1
+        self.log_sigma = nn.Parameter(torch.full((int(act_dim), feat_dim), float(init_log_std) - 0.5 * math.log(feat_dim)))
+
+    def features(self, normed: torch.Tensor) -> torch.Tensor:
+        """(…, obs_dim + 1): the normalised observation and a constant 1, without gradient."""
+        return torch.cat([normed, torch.ones_like(normed[..., :1])], dim=-1).detach()
+
+    def forward(self, features: torch.Tensor) -> torch.Tensor:
+        sigma_sq = (2.0 * self.log_sigma).exp()
+        return (features.square() @ sigma_sq.transpose(0, 1)).clamp_min(1e-10).sqrt()
+
+    def nominal_std(self) -> torch.Tensor:
+        """(act_dim,): the std at features of unit square, ``sqrt(Σ_i σ_ji²)``."""
+        return (2.0 * self.log_sigma).exp().sum(-1).sqrt()
+
+    def noise(self, features: torch.Tensor, eps: torch.Tensor) -> torch.Tensor:
+        """(…, act_dim): the exploration ``(σ ∘ eps) f`` for a noise matrix ``eps`` of shape (…, act_dim, feat_dim)."""
+        return ((self.log_sigma.exp() * eps) @ features.unsqueeze(-1)).squeeze(-1)
+
+
+class StateDependentBody(nn.Module):
+    """observation → (``loc``, gSDE ``scale``): the loc layers (normaliser → MLP, or a gait + feedback
+    head) and a :class:`StateDependentScale` of the normalised observation."""
+
+    def __init__(self, loc_net: nn.Sequential, norm: nn.Module, scale: StateDependentScale) -> None:
+        super().__init__()
+        self.loc_net, self.norm, self.scale = loc_net, norm, scale
+
+    def features(self, observation: torch.Tensor) -> torch.Tensor:
+        """The scale's features of ``observation`` (:meth:`StateDependentScale.features`)."""
+        return self.scale.features(self.norm(observation))
+
+    def forward(self, observation: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        return self.loc_net(observation), self.scale(self.features(observation))
+
+
+def state_dependent_body(actor: nn.Module) -> StateDependentBody | None:
+    """The actor's :class:`StateDependentBody` (``exploration="gsde"``), or None."""
+    return next((m for m in actor.modules() if isinstance(m, StateDependentBody)), None)
+
+
 def imitation_parameters(actor: nn.Module) -> list[nn.Parameter]:
     """The actor's parameters that behaviour cloning fits: all, except a gait + feedback actor's feedback
     network (it stays at zero output, so the clone is a function of the command and clock alone)."""
@@ -129,6 +181,7 @@ def make_actor_critic(
     gait_hidden: list[int] | None = None,
     clock_index: int | None = None,
     command_index: int | None = None,
+    exploration: Literal["white", "gsde"] = "white",
 ) -> ActorCritic:
     """Build the actor (TanhNormal over the action spec's bounds) and critic for ``obs_dim`` inputs.
 
@@ -136,14 +189,15 @@ def make_actor_critic(
     its ``space.low/high`` the tanh bounds (unbounded specs get ±1). ``phase_harmonics`` > 0 makes
     the actor a gait + feedback network on the clock at ``clock_index`` and the commands at
     ``command_index`` (the module doc), its gait network of ``gait_hidden`` (default ``hidden``).
-    Must be called after ``torch.manual_seed`` for reproducible initial weights.
+    ``exploration="gsde"`` gives it a state-dependent std (:class:`StateDependentScale`). Must be called after ``torch.manual_seed`` for reproducible initial weights.
     """
     if obs_dim < 1:
         raise InputError(f"observation size {obs_dim}: the env must emit a flat, non-empty '{obs_key}'")
     act_dim = int(action_spec.shape[-1])
     norm: nn.Module = RunningMeanStd((obs_dim,), clip=obs_clip) if obs_norm else nn.Identity()
 
-    scale = AddStateIndependentNormalScale(act_dim, scale_mapping="exp", init_value=float(init_log_std))
+    if exploration not in ("white", "gsde"):
+        raise InputError(f"ppo.exploration {exploration!r}: unknown; choose 'white' or 'gsde'")
     if phase_harmonics > 0:
         if clock_index is None or not 0 <= clock_index <= obs_dim - 2:
             raise InputError(f"ppo.phase_harmonics {phase_harmonics}: the env has no gait clock in its observation "
@@ -161,7 +215,13 @@ def make_actor_critic(
         actor_mlp = _mlp(obs_dim, act_dim, hidden, activation)
         _init_orthogonal(actor_mlp, last_gain=0.01)
         loc_net = nn.Sequential(norm, actor_mlp)
-    actor_body = TensorDictModule(nn.Sequential(*loc_net, scale), in_keys=[obs_key], out_keys=["loc", "scale"])
+    if exploration == "gsde":
+        body: nn.Module = StateDependentBody(nn.Sequential(*loc_net), norm,
+                                             StateDependentScale(act_dim, obs_dim, init_log_std))
+    else:
+        scale = AddStateIndependentNormalScale(act_dim, scale_mapping="exp", init_value=float(init_log_std))
+        body = nn.Sequential(*loc_net, scale)
+    actor_body = TensorDictModule(body, in_keys=[obs_key], out_keys=["loc", "scale"])
     space = getattr(action_spec, "space", None)
     low = getattr(space, "low", None)
     high = getattr(space, "high", None)
@@ -183,11 +243,15 @@ def make_actor_critic(
 
 
 def policy_std(actor: nn.Module) -> float | None:
-    """The mean over action dimensions of the actor's state-independent (pre-tanh) action std.
+    """The mean over action dimensions of the actor's state-independent (pre-tanh) action std (gSDE: its
+    std at features of unit square, :meth:`StateDependentScale.nominal_std`).
 
-    None for an actor without an :class:`AddStateIndependentNormalScale` (e.g. a scripted one).
+    None for an actor without either scale (e.g. a scripted one).
     """
     for m in actor.modules():
+        if isinstance(m, StateDependentScale):
+            with torch.no_grad():
+                return float(m.nominal_std().mean())
         if isinstance(m, AddStateIndependentNormalScale):
             with torch.no_grad():
                 _, scale = m(torch.zeros(m.scale_shape))

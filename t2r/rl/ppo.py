@@ -13,7 +13,8 @@ iteration:
    diagnostics (:class:`~t2r.rl.update.UpdateStats`: policy/value loss, entropy, approx-KL, clip
    fraction, explained variance, lr);
 3. **observation statistics** — the normaliser takes the batch (after the update, so the epochs
-   saw one fixed normaliser);
+   saw one fixed normaliser; ``ppo.freeze_obs_norm``: only while it has no statistics, so a cloned
+   actor keeps its teacher's);
 4. **log** — a learning-curve row (the diagnostics included) and the progress callback;
 5. **evaluate / keep best** — ``eval_fn`` every ``eval_every`` frames; with ``ppo.keep_best`` the
    best-scoring policy is kept, with ``ppo.patience`` training stops once it stops improving;
@@ -172,6 +173,7 @@ def network_meta(cfg: PPOConfig, obs_dim: int, act_dim: int, clock_index: int | 
     for a gait + feedback actor)."""
     phase = ({"phase_harmonics": cfg.phase_harmonics, "gait_hidden": list(cfg.gait_hidden), "clock_index": clock_index,
               "command_index": command_index} if cfg.phase_harmonics else {})
+    explore = {"exploration": cfg.exploration} if cfg.exploration != "white" else {}  # older files: white
     return {
         "obs_dim": obs_dim,
         "act_dim": act_dim,
@@ -182,6 +184,7 @@ def network_meta(cfg: PPOConfig, obs_dim: int, act_dim: int, clock_index: int | 
         "obs_clip": cfg.obs_clip,
         "init_log_std": cfg.init_log_std,
         **phase,
+        **explore,
     }
 
 
@@ -200,6 +203,7 @@ def build_actor_critic_from_meta(meta: dict[str, Any], action_spec) -> ActorCrit
         gait_hidden=meta.get("gait_hidden"),
         clock_index=meta.get("clock_index"),
         command_index=meta.get("command_index"),
+        exploration=meta.get("exploration", "white"),
     )
 
 
@@ -371,9 +375,11 @@ class PPOTrainer:
                 stats = self.learner.update(data, st.iteration)
                 st.lr = stats.lr
 
-                # ---- 3. observation statistics (after the update, so the epochs saw one fixed normaliser)
-                if isinstance(self.ac.normalizer, RunningMeanStd):
-                    self.ac.normalizer.update(data[OBS_KEY])
+                # ---- 3. observation statistics (after the update, so the epochs saw one fixed normaliser;
+                # ppo.freeze_obs_norm: only while it has none)
+                norm = self.ac.normalizer
+                if isinstance(norm, RunningMeanStd) and not (cfg.freeze_obs_norm and float(norm.count) > 0):
+                    norm.update(data[OBS_KEY])
 
                 # ---- 4. log
                 st.wall_s = wall0 + time.perf_counter() - t_start
