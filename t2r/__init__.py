@@ -3,4 +3,4 @@
 The ``t2r`` package is a pure library (no Prefect, no MLflow outside ``t2r.tracking``).
 """
 
-__version__ = "0.19.0"
+__version__ = "0.20.0"

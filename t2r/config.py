@@ -711,9 +711,6 @@ class PPOConfig(Section):
     normalize_advantage: bool = True
     obs_norm: bool = Field(True, description="running mean/std observation normaliser (saved with the policy)")
     obs_clip: float = Field(10.0, gt=0, description="normalised observations are clipped to ± this")
-    freeze_obs_norm: bool = Field(
-        False, description="the normaliser keeps the statistics it starts PPO with (a cloned actor's: its "
-        "teacher's states), or the first batch's when it has none; off: it takes every batch")
     init_log_std: float = Field(0.0, description="initial log-std of the pre-tanh Gaussian (gSDE: its mean over "
                                 "states of unit features)")
     exploration: Literal["white", "gsde"] = Field(

@@ -187,23 +187,6 @@ def test_same_seed_same_result_and_progress():
     assert a.frames_per_s > 0 and a.normalizer_stats["count"].item() == 960
 
 
-def test_freeze_obs_norm_keeps_the_starting_statistics():
-    cfg = PPOConfig(total_frames=16 * 20 * 3, freeze_obs_norm=True, **TINY)
-    start = torch.randn(500, 4) * 3.0 + 1.0
-
-    def clone_like(ac):  # as cloning does: the teacher's states give the statistics
-        ac.normalizer.update(start)
-
-    frozen = train(PointMassEnv(16), cfg, seed=3, init_actor=clone_like)
-    stats = frozen.normalizer_stats
-    assert stats["count"].item() == 500
-    torch.testing.assert_close(stats["mean"], start.double().mean(0).to(stats["mean"].dtype))
-    # without starting statistics it takes the first batch's only; unfrozen, every batch's
-    assert train(PointMassEnv(16), cfg, seed=3).normalizer_stats["count"].item() == 320
-    running = train(PointMassEnv(16), cfg.model_copy(update={"freeze_obs_norm": False}), seed=3, init_actor=clone_like)
-    assert running.normalizer_stats["count"].item() == 500 + 960
-
-
 def test_critic_warmup_freezes_the_actor():
     cfg = PPOConfig(total_frames=16 * 20 * 2, critic_warmup_iters=2, **TINY)
     init = train(PointMassEnv(16), cfg.model_copy(update={"total_frames": 1}), seed=3)  # one collection, no update yet

@@ -9,9 +9,13 @@
 # (ppo.phase_harmonics; t2r.rl.networks): the teacher is a function of the command and the clock alone, which the
 # gait network fits on states the robot drives to as well (procedural frog, reachable 0.114-0.123 -> 0.088-0.099 with
 # sim.cmd_lattice_fraction=0.5; peer frog: PPO takes the clone from 2.8-3.5 to 3.5-5.3 m, drift 0.9-2.4 m).
-# Measured in docs/experiments.md (v0.14, v0.15, v0.17, v0.17.1).
+# PPO explores the clone with gSDE (ppo.exploration): noise that is a function of the state, drawn anew each batch,
+# at the white noise's std (peer frog, 4 seeds: PPO beat the clone on every seed, 2 of 4 with white noise; lateral
+# drift 0.81-1.66 m against 1.03-4.28 m; procedural frog unchanged).
+# Measured in docs/experiments.md (v0.14, v0.15, v0.17, v0.17.1, v0.20).
 ppo:
   phase_harmonics: 2
+  exploration: gsde
 sim:
   cmd_yaw_rate_fraction: 0.5
   gait_prior:

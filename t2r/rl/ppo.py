@@ -13,8 +13,7 @@ iteration:
    diagnostics (:class:`~t2r.rl.update.UpdateStats`: policy/value loss, entropy, approx-KL, clip
    fraction, explained variance, lr);
 3. **observation statistics** — the normaliser takes the batch (after the update, so the epochs
-   saw one fixed normaliser; ``ppo.freeze_obs_norm``: only while it has no statistics, so a cloned
-   actor keeps its teacher's);
+   saw one fixed normaliser);
 4. **log** — a learning-curve row (the diagnostics included) and the progress callback;
 5. **evaluate / keep best** — ``eval_fn`` every ``eval_every`` frames; with ``ppo.keep_best`` the
    best-scoring policy is kept, with ``ppo.patience`` training stops once it stops improving;
@@ -375,11 +374,9 @@ class PPOTrainer:
                 stats = self.learner.update(data, st.iteration)
                 st.lr = stats.lr
 
-                # ---- 3. observation statistics (after the update, so the epochs saw one fixed normaliser;
-                # ppo.freeze_obs_norm: only while it has none)
-                norm = self.ac.normalizer
-                if isinstance(norm, RunningMeanStd) and not (cfg.freeze_obs_norm and float(norm.count) > 0):
-                    norm.update(data[OBS_KEY])
+                # ---- 3. observation statistics (after the update, so the epochs saw one fixed normaliser)
+                if isinstance(self.ac.normalizer, RunningMeanStd):
+                    self.ac.normalizer.update(data[OBS_KEY])
 
                 # ---- 4. log
                 st.wall_s = wall0 + time.perf_counter() - t_start
