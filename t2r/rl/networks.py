@@ -189,7 +189,8 @@ def make_actor_critic(
     its ``space.low/high`` the tanh bounds (unbounded specs get ±1). ``phase_harmonics`` > 0 makes
     the actor a gait + feedback network on the clock at ``clock_index`` and the commands at
     ``command_index`` (the module doc), its gait network of ``gait_hidden`` (default ``hidden``).
-    ``exploration="gsde"`` gives it a state-dependent std (:class:`StateDependentScale`). Must be called after ``torch.manual_seed`` for reproducible initial weights.
+    ``exploration="gsde"`` gives it a state-dependent std (:class:`StateDependentScale`). Must be
+    called after ``torch.manual_seed`` for reproducible initial weights.
     """
     if obs_dim < 1:
         raise InputError(f"observation size {obs_dim}: the env must emit a flat, non-empty '{obs_key}'")
