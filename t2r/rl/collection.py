@@ -166,12 +166,10 @@ class BatchSource:
         return ready
 
     def state_dict(self) -> dict[str, Any]:
-        """The collection copy's generator and the batch collected ahead (empty in line without the copy);
-        settles first."""
+        """The collection copy's generator and the batch collected ahead (None in line; empty without the
+        copy); settles first."""
         if self.behaviour is None:
             return {}
-        if self._pool is None:
-            return {"behaviour_rng": self.behaviour.generator.get_state()}
         self.settle()
         ready = None if self._ready is None else {"batch": self._ready.to_dict(), "size": list(self._ready.batch_size)}
         return {"behaviour_rng": self.behaviour.generator.get_state(), "ahead_batch": ready}
@@ -182,8 +180,6 @@ class BatchSource:
             return
         if state.get("behaviour_rng") is not None:
             self.behaviour.generator.set_state(state["behaviour_rng"])
-        if self._pool is None:
-            return
         ready = state.get("ahead_batch")
         self._ready = None if ready is None else TensorDict.from_dict(ready["batch"], batch_size=ready["size"])
 
